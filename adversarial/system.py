@@ -1,0 +1,241 @@
+"""The system-plugin protocol: what a cyber-physical system must declare to be trained on.
+
+A plugin is a subclass of :class:`System`. It is pure and batched: every method takes and returns
+tensors whose first dimension is the batch ``B`` and never keeps per-rollout state on ``self``
+(controllers and environments carry their own memory, see :class:`Controller`).
+
+Shapes used throughout:
+
+=========== ============ ==========================================================
+name        shape        meaning
+=========== ============ ==========================================================
+state       ``[B, S]``   the physical state, ``S = len(state_names)``
+u_a         ``[B, A]``   the defender's (agent's) action, inside ``defender_action``
+u_e         ``[B, E]``   the attacker's (environment's) action, inside ``attacker_action``
+o_a, o_e    ``[B, Oa]``  observations of the defender / attacker
+trajectory  ``[B, T, S]`` states ``s_0 .. s_{T-1}``
+=========== ============ ==========================================================
+
+The dynamics follow the paper: ``s[i+1] = step(s[i], u_a[i], u_e[i], t[i])`` with the plugin's
+``dt``; ``step`` must be differentiable in ``state``, ``u_a`` and ``u_e``.
+
+A plugin is registered in its package's ``pyproject.toml``::
+
+    [project.entry-points."adversarial.plugins"]
+    mysystem = "mypackage.mysystem:MySystem"
+
+and :func:`adversarial.check_system` tests it for conformance.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping
+
+import torch
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+
+__all__ = [
+    "VIABLE", "LOST", "UNDETERMINED",
+    "ActionSpace", "Controller", "Environment", "Signal", "System",
+]
+
+# Certification codes returned by System.certify (one per test state).
+UNDETERMINED, VIABLE, LOST = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A named signal exposed to STL: its meaning and unit (for tables, docs and plots)."""
+
+    name: str
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class ActionSpace:
+    """A box of actions; networks' raw outputs are squashed into it (see :meth:`squash`).
+
+    Example:
+        >>> space = ActionSpace(("a",), low=(-5.0,), high=(5.0,), units=("m/s^2",))
+        >>> space.squash(torch.tensor([[0.0], [100.0]])).tolist()
+        [[0.0], [5.0]]
+    """
+
+    names: tuple[str, ...]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    units: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not (len(self.names) == len(self.low) == len(self.high)):
+            raise ValueError("ActionSpace: names, low and high must have the same length")
+        if any(lo >= hi for lo, hi in zip(self.low, self.high)):
+            raise ValueError(f"ActionSpace: every low must be < high, got {self.low} / {self.high}")
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(low, high)`` as tensors of shape ``[dim]`` with ``like``'s dtype and device."""
+        return (
+            torch.tensor(self.low, dtype=like.dtype, device=like.device),
+            torch.tensor(self.high, dtype=like.dtype, device=like.device),
+        )
+
+    def squash(self, raw: torch.Tensor) -> torch.Tensor:
+        """Map unbounded ``raw [B, dim]`` into the box with a tanh: ``mid + half * tanh(raw/half)``.
+
+        The map is the identity near the box's centre (slope 1), so a network's output is in
+        physical units until it saturates, and never leaves the box.
+        """
+        low, high = self.bounds(raw)
+        mid, half = (high + low) / 2, (high - low) / 2
+        return mid + half * torch.tanh((raw - mid) / half)
+
+    def clip(self, u: torch.Tensor) -> torch.Tensor:
+        """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""
+        low, high = self.bounds(u)
+        return torch.maximum(torch.minimum(u, high), low)
+
+
+class Controller(abc.ABC):
+    """A defender-side policy with memory (a classical baseline, or the trained defender).
+
+    ``reset`` is called once per rollout with the initial states and returns the memory (any
+    pytree of tensors, or ``None``); ``act`` maps observations to actions and new memory.
+    """
+
+    @abc.abstractmethod
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
+        """Memory for a batch of rollouts starting at ``state [B, S]``."""
+
+    @abc.abstractmethod
+    def act(
+        self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any
+    ) -> tuple[torch.Tensor, Any]:
+        """Action ``[B, A]`` (inside the action box) and the new memory."""
+
+
+class Environment(Controller):
+    """An attacker-side policy with memory: the trained attacker or a scripted environment.
+
+    Scripted environments may ignore ``state`` and ``obs`` entirely (constant, pulse, profile).
+    """
+
+
+@dataclass
+class System(abc.ABC):
+    """Base class of every system plugin.
+
+    Subclasses set the class attributes and implement the abstract methods. Instances hold the
+    resolved parameters (``dt`` and physical constants), never rollout state.
+
+    Class attributes every plugin sets:
+        name: short name used on the command line (``advtrain --plugin NAME``).
+        description: one line, shown by ``advtrain --list-plugins``.
+        state_names: names of the state components, in order (``[B, S]``).
+        signals: the signals exposed to STL, as :class:`Signal` objects.
+        defender_action, attacker_action: :class:`ActionSpace` of each player.
+        defender_obs, attacker_obs: names of the observation components.
+        noise_dim: dimension of the attacker's noise ``z ~ N(0, I)``.
+        default_spec: path of the default spec file (``.stl``).
+        default_hparams: training hyperparameters (see ``adversarial.config``) this system
+            prefers: ``dt, H, h, iterations, attacker_steps, defender_steps, batch_size, ...``.
+    """
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    state_names: ClassVar[tuple[str, ...]]
+    signals: ClassVar[tuple[Signal, ...]]
+    defender_action: ClassVar[ActionSpace]
+    attacker_action: ClassVar[ActionSpace]
+    defender_obs: ClassVar[tuple[str, ...]]
+    attacker_obs: ClassVar[tuple[str, ...]]
+    noise_dim: ClassVar[int] = 2
+    default_spec: ClassVar[Path]
+    default_hparams: ClassVar[Mapping[str, Any]] = {}
+
+    dt: float = 0.05
+    params: dict[str, float] = field(default_factory=dict)
+
+    # --- dynamics -------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def step(
+        self, state: torch.Tensor, u_a: torch.Tensor, u_e: torch.Tensor, t: float
+    ) -> torch.Tensor:
+        """Next state ``[B, S]`` from ``state [B, S]``, ``u_a [B, A]``, ``u_e [B, E]`` at time t."""
+
+    @abc.abstractmethod
+    def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
+        """Defender observation ``[B, len(defender_obs)]``."""
+
+    @abc.abstractmethod
+    def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
+        """Attacker observation ``[B, len(attacker_obs)]``."""
+
+    @abc.abstractmethod
+    def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
+        """STL signals of a trajectory ``[B, T, S]``: name -> ``[B, T]``, one per ``signals``."""
+
+    def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Scale defender observations to order one for the network (default: identity)."""
+        return obs
+
+    def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Scale attacker observations to order one for the network (default: identity)."""
+        return obs
+
+    # --- initial states -------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def sample_initial(
+        self, n: int, generator: torch.Generator, split: str = "train", dtype: torch.dtype = torch.float32
+    ) -> torch.Tensor:
+        """``n`` initial states ``[n, S]`` from the ``"train"`` or ``"test"`` distribution."""
+
+    # --- baselines and scripted environments ----------------------------------------------
+
+    @abc.abstractmethod
+    def baselines(self) -> dict[str, Controller]:
+        """Classical controllers by name (at least one)."""
+
+    @abc.abstractmethod
+    def scripted_environments(self) -> dict[str, Environment]:
+        """Environments that ignore the system (constant, pulse, random profile, worst cases)."""
+
+    # --- honest evaluation ----------------------------------------------------------------
+
+    def certify(self, initial: torch.Tensor, steps: int) -> torch.Tensor:
+        """Per test state ``[N, S]``: VIABLE, LOST or UNDETERMINED (int64 ``[N]``) over ``steps``.
+
+        VIABLE: a defender strategy exists that keeps every requirement against every admissible
+        environment; LOST: some fixed environment behaviour defeats every defender. The default
+        certifies nothing (all UNDETERMINED).
+        """
+        return torch.full((initial.shape[0],), UNDETERMINED, dtype=torch.int64)
+
+    # --- presentation ---------------------------------------------------------------------
+
+    def plot_trajectory(
+        self, axes: Axes, time: Any, signals: Mapping[str, Any], label: str, **style: Any
+    ) -> None:
+        """Draw one trajectory's signals (``[T]`` arrays by name) on ``axes``; default: all signals."""
+        for sig in self.signals:
+            axes.plot(time, signals[sig.name], label=f"{label}: {sig.name}", **style)
+
+    # --- helpers for subclasses -----------------------------------------------------------
+
+    @classmethod
+    def signal_names(cls) -> tuple[str, ...]:
+        return tuple(s.name for s in cls.signals)
+
+
+ControllerFactory = Callable[[System], Controller]

@@ -1,0 +1,108 @@
+"""Hypothesis strategies for random formulas and traces, shared by the STL test modules."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import strategies as st
+
+from stl import syntax as S
+
+SIGNALS = ("x", "y", "z")
+
+# Interval bounds in time units; with dt = 0.5 (or random time stamps of similar spacing) these
+# give windows from 0 to ~8 samples, which exercises clipping at the trace end.
+_bound = st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0])
+
+
+@st.composite
+def intervals(draw, allow_unbounded: bool = True) -> S.Interval:
+    lo = draw(_bound)
+    hi = lo + draw(_bound)
+    if allow_unbounded and draw(st.integers(0, 9)) == 0:
+        hi = math.inf
+    return S.Interval(lo, hi)
+
+
+def _const() -> st.SearchStrategy[S.Const]:
+    return st.builds(S.Const, st.sampled_from([0.0, 0.5, 1.0, -1.0, 2.0, 0.25, -3.5]))
+
+
+def expressions(max_leaves: int = 4) -> st.SearchStrategy[S.Expr]:
+    leaves = st.one_of(st.builds(S.Var, st.sampled_from(SIGNALS)), _const())
+    return st.recursive(
+        leaves,
+        lambda inner: st.one_of(
+            st.builds(S.BinOp, st.sampled_from(["+", "-", "*"]), inner, inner),
+            st.builds(S.Neg, inner),
+            st.builds(S.Abs, inner),
+        ),
+        max_leaves=max_leaves,
+    )
+
+
+def predicates() -> st.SearchStrategy[S.Compare]:
+    return st.builds(
+        S.Compare, st.sampled_from(["<", "<=", ">", ">="]), expressions(3), expressions(2)
+    )
+
+
+def formulas(
+    max_leaves: int = 6,
+    *,
+    past: bool = True,
+    until: bool = True,
+    constants: bool = True,
+    equality: bool = False,
+) -> st.SearchStrategy[S.Formula]:
+    """Random formulas over signals ``x, y, z``; flags switch operator families off."""
+    atoms = [predicates()]
+    if constants:
+        atoms.append(st.sampled_from([S.TrueF(), S.FalseF()]))
+    if equality:
+        atoms.append(
+            st.builds(S.Compare, st.sampled_from(["==", "!="]), expressions(2), expressions(2))
+        )
+
+    def extend(inner):
+        options = [
+            st.builds(S.Not, inner),
+            st.builds(S.And, inner, inner),
+            st.builds(S.Or, inner, inner),
+            st.builds(S.Implies, inner, inner),
+            st.builds(S.Iff, inner, inner),
+            st.builds(S.Always, inner, intervals()),
+            st.builds(S.Eventually, inner, intervals()),
+        ]
+        if until:
+            options.append(st.builds(S.Until, inner, inner, intervals()))
+        if past:
+            options += [
+                st.builds(S.Historically, inner, intervals()),
+                st.builds(S.Once, inner, intervals()),
+            ]
+            if until:
+                options.append(st.builds(S.Since, inner, inner, intervals()))
+        return st.one_of(options)
+
+    return st.recursive(st.one_of(atoms), extend, max_leaves=max_leaves)
+
+
+@st.composite
+def traces(draw, min_len: int = 1, max_len: int = 25, uniform: bool | None = None):
+    """``(signals, time)``: a dict of ``[T]`` float64 arrays for ``x, y, z`` and time stamps.
+
+    Values are drawn from a small grid so that ties (equal values) are frequent.
+    """
+    n = draw(st.integers(min_len, max_len))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    signals = {name: rng.integers(-8, 9, size=n) / 4.0 for name in SIGNALS}
+    if uniform is None:
+        uniform = draw(st.booleans())
+    if uniform:
+        time = np.arange(n) * 0.5
+    else:
+        time = np.cumsum(rng.choice([0.25, 0.5, 0.75, 1.0], size=n)) - 0.25
+    return signals, time
