@@ -30,14 +30,15 @@ and :func:`adversarial.check_system` tests it for conformance.
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
 
 if TYPE_CHECKING:  # pragma: no cover
-    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = [
     "VIABLE", "LOST", "UNDETERMINED",
@@ -225,11 +226,33 @@ class System(abc.ABC):
     # --- presentation ---------------------------------------------------------------------
 
     def plot_trajectory(
-        self, axes: Axes, time: Any, signals: Mapping[str, Any], label: str, **style: Any
+        self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]
     ) -> None:
-        """Draw one trajectory's signals (``[T]`` arrays by name) on ``axes``; default: all signals."""
-        for sig in self.signals:
-            axes.plot(time, signals[sig.name], label=f"{label}: {sig.name}", **style)
+        """Draw trajectories of several controllers side by side on ``figure`` (matplotlib).
+
+        Args:
+            figure: an empty figure to draw on (the caller saves it).
+            time: ``[T]`` time stamps in seconds.
+            runs: label (``"defender"``, a baseline's name...) -> arrays by name: every signal of
+                :attr:`signals` (``[T]``), plus ``"u_a"`` and ``"u_e"`` (``[T-1, A]`` / ``[T-1, E]``).
+
+        The default draws one panel per signal and one per action component; plugins override
+        it to add bounds, shading and units (as in the paper's figures).
+        """
+        names = [s.name for s in self.signals]
+        actions = [("u_a", i, n) for i, n in enumerate(self.defender_action.names)]
+        actions += [("u_e", i, n) for i, n in enumerate(self.attacker_action.names)]
+        axes = figure.subplots(len(names) + len(actions), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, name in zip(axes, names):
+            for label, run in runs.items():
+                ax.plot(time, run[name], label=label)
+            ax.set_ylabel(name)
+        for ax, (key, i, name) in zip(axes[len(names):], actions):
+            for label, run in runs.items():
+                ax.step(time[:-1], run[key][:, i], where="post", label=label)
+            ax.set_ylabel(name)
+        axes[0].legend(loc="best")
+        axes[-1].set_xlabel("time [s]")
 
     # --- helpers for subclasses -----------------------------------------------------------
 

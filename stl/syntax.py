@@ -27,11 +27,12 @@ Example:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Iterator, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 if TYPE_CHECKING:  # pragma: no cover
-    import numpy as np
+    pass
 
 __all__ = [
     "Abs", "Always", "And", "BinOp", "Compare", "Const", "Eventually", "Expr", "FalseF",

@@ -9,7 +9,8 @@ a tensor arrives, so ``import stl`` and ``stl check`` stay torch-free.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from stl.syntax import Formula
