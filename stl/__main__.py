@@ -1,0 +1,7 @@
+"""``python -m stl``: the same as the ``stl`` command."""
+
+import sys
+
+from stl.cli import main
+
+sys.exit(main())

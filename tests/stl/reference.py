@@ -1,0 +1,148 @@
+"""A deliberately naive robustness evaluator: the executable copy of ``docs/semantics.md``.
+
+Plain Python floats and loops over samples and windows (O(T * w) per operator, worse for until):
+nothing clever, so that it can be checked against the document line by line. Every backend is
+tested against it. It imports nothing from ``stl.backends``; windows and the ``eps`` tolerance are
+computed here afresh, from the definitions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+from stl import syntax as S
+
+INF = math.inf
+
+
+def tolerance(time: Sequence[float]) -> float:
+    """``eps = 1e-9 * max(|time[0]|, |time[-1]|, time[-1] - time[0])``."""
+    t0, t1 = float(time[0]), float(time[-1])
+    return 1e-9 * max(abs(t0), abs(t1), t1 - t0)
+
+
+def window(time: Sequence[float], i: int, interval: S.Interval, past: bool) -> list[int]:
+    """The samples of the window of sample ``i``, in increasing order (possibly none)."""
+    eps = tolerance(time)
+    a, b = interval.lo, interval.hi
+    t = time[i]
+    out = []
+    for j in range(len(time)):
+        if past:
+            ok = j <= i and (time[j] <= (t - a) + eps) and (math.isinf(b) or time[j] >= (t - b) - eps)
+        else:
+            ok = j >= i and (time[j] >= (t + a) - eps) and (math.isinf(b) or time[j] <= (t + b) + eps)
+        if ok:
+            out.append(j)
+    return out
+
+
+def _min(values) -> float:
+    return min(values, default=INF)
+
+
+def _max(values) -> float:
+    return max(values, default=-INF)
+
+
+def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int) -> float:
+    if isinstance(e, S.Const):
+        return float(e.value)
+    if isinstance(e, S.Var):
+        return float(signals[e.name][i])
+    if isinstance(e, S.Neg):
+        return -_expr(e.arg, signals, i)
+    if isinstance(e, S.Abs):
+        return abs(_expr(e.arg, signals, i))
+    if isinstance(e, S.BinOp):
+        left, right = _expr(e.left, signals, i), _expr(e.right, signals, i)
+        if e.op == "+":
+            return left + right
+        if e.op == "-":
+            return left - right
+        if e.op == "*":
+            return left * right
+        # IEEE division, as NumPy does it: x/0 is +-inf, 0/0 is nan.
+        if right == 0:
+            return math.nan if left == 0 or math.isnan(left) else math.copysign(INF, left) * (
+                math.copysign(1.0, right)
+            )
+        return left / right
+    raise TypeError(f"not an expression: {e!r}")
+
+
+def rho_at(
+    phi: S.Formula,
+    i: int,
+    r: Callable[[S.Formula, int], float],
+    signals: Mapping[str, Sequence[float]],
+    time: Sequence[float],
+) -> float:
+    """Robustness of ``phi`` at sample ``i``, straight from the definitions.
+
+    ``r(f, k)`` is the robustness of a subformula ``f`` at sample ``k``.
+    """
+    if isinstance(phi, S.TrueF):
+        return INF
+    if isinstance(phi, S.FalseF):
+        return -INF
+    if isinstance(phi, S.Compare):
+        left, right = _expr(phi.left, signals, i), _expr(phi.right, signals, i)
+        if phi.op in ("<", "<="):
+            return right - left
+        if phi.op in (">", ">="):
+            return left - right
+        if phi.op == "==":
+            return -abs(left - right)
+        return abs(left - right)
+    if isinstance(phi, S.Not):
+        return -r(phi.arg, i)
+    if isinstance(phi, S.And):
+        return min(r(phi.left, i), r(phi.right, i))
+    if isinstance(phi, S.Or):
+        return max(r(phi.left, i), r(phi.right, i))
+    if isinstance(phi, S.Implies):
+        return max(-r(phi.left, i), r(phi.right, i))
+    if isinstance(phi, S.Iff):
+        a, b = r(phi.left, i), r(phi.right, i)
+        return min(max(-a, b), max(a, -b))
+    if isinstance(phi, S.Always):
+        return _min(r(phi.arg, j) for j in window(time, i, phi.interval, past=False))
+    if isinstance(phi, S.Eventually):
+        return _max(r(phi.arg, j) for j in window(time, i, phi.interval, past=False))
+    if isinstance(phi, S.Historically):
+        return _min(r(phi.arg, j) for j in window(time, i, phi.interval, past=True))
+    if isinstance(phi, S.Once):
+        return _max(r(phi.arg, j) for j in window(time, i, phi.interval, past=True))
+    if isinstance(phi, S.Until):
+        return _max(
+            min(r(phi.right, j), _min(r(phi.left, k) for k in range(i, j + 1)))
+            for j in window(time, i, phi.interval, past=False)
+        )
+    if isinstance(phi, S.Since):
+        return _max(
+            min(r(phi.right, j), _min(r(phi.left, k) for k in range(j, i + 1)))
+            for j in window(time, i, phi.interval, past=True)
+        )
+    raise TypeError(f"not a formula: {phi!r}")
+
+
+def robustness(
+    phi: S.Formula, signals: Mapping[str, Sequence[float]], time: Sequence[float]
+) -> list[float]:
+    """The robustness signal of ``phi``: one float per sample of the 1-D trace ``signals``/``time``.
+
+    Subformulas are memoised per sample so that nested windows stay affordable on short traces;
+    the memo changes nothing in the arithmetic.
+    """
+    time = [float(t) for t in time]
+    signals = {k: [float(v) for v in vals] for k, vals in signals.items()}
+    memo: dict[tuple[S.Formula, int], float] = {}
+
+    def r(f: S.Formula, k: int) -> float:
+        if (f, k) not in memo:
+            memo[f, k] = rho_at(f, k, r, signals, time)
+        return memo[f, k]
+
+    return [r(phi, i) for i in range(len(time))]
