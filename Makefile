@@ -17,10 +17,11 @@ $(VENV)/.installed-run: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[train]"
 	touch $@
 
-# stlrom builds from source and needs flex and bison.
+# stlrom builds from source and needs flex, bison, cmake and a C++ compiler.
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	@command -v flex >/dev/null && command -v bison >/dev/null || \
-	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq flex bison >/dev/null)
+	@for tool in flex bison cmake g++; do command -v $$tool >/dev/null || missing=1; done; \
+	if [ -n "$$missing" ]; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq flex bison cmake g++ >/dev/null; fi
 	$(BIN)/pip install -q $(TORCH)
 	$(BIN)/pip install -q -e ".[test]" ruff
 	touch $@ $(VENV)/.installed-run
