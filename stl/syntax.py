@@ -170,6 +170,9 @@ class Neg(Expr):
     precedence: ClassVar[int] = 90
 
     def __str__(self) -> str:
+        if isinstance(self.arg, Const):
+            # "-1" reads back as the number -1, so a negated number keeps its parentheses.
+            return f"-({self.arg})"
         return f"-{self._wrap(self.arg, 91)}"
 
 
