@@ -8,7 +8,7 @@ Example:
     [1.0, 1.0, -1.0, -1.0]
 """
 
-from stl.errors import STLError, STLSyntaxError, SpecError, TraceError, UnknownNameError
+from stl.errors import SpecError, STLError, STLSyntaxError, TraceError, UnknownNameError
 from stl.parser import parse
 from stl.spec import Requirement, Spec, parse_spec
 from stl.syntax import Formula
