@@ -1,0 +1,353 @@
+"""Training hyperparameters: one dataclass, resolved from four layers.
+
+Resolution order (later wins): library defaults (:class:`TrainConfig`) < the plugin's
+``default_hparams`` < a TOML file (``--config FILE.toml``, flat ``key = value`` pairs, optionally
+under a ``[train]`` table) < ``--set KEY=VALUE`` overrides. Every layer is checked: an unknown key
+or a value of the wrong type is one :class:`~adversarial.errors.ConfigError` naming the key, what was
+received and what was expected, with a "did you mean" for near misses.
+
+Example:
+    >>> cfg = resolve_config(plugin_defaults={"H": 60}, overrides=["iterations=10", "semantics=smooth"])
+    >>> cfg.H, cfg.iterations, cfg.semantics, cfg.defender_hidden
+    (60, 10, 'smooth', (10, 10))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from adversarial.errors import ConfigError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = ["TrainConfig", "parse_override", "resolve_config"]
+
+
+
+def _semantics() -> tuple[str, ...]:
+    """The exact semantics and the smooth variants the torch backend offers."""
+    from stl.backends.torch import SEMANTICS
+
+    return tuple(SEMANTICS)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every knob of training and evaluation (defaults: the paper's recipe, Appendix B).
+
+    Time and horizons:
+        dt: sampling period in seconds (overrides the plugin's ``dt``).
+        H: training rollout length in steps; a rollout has ``H + 1`` states ``s_0 .. s_H``.
+        h: window length in samples over which each requirement is scored (the paper's h).
+        H_max: if set, a curriculum grows the training horizon linearly from ``H`` to ``H_max``
+            over the first ``curriculum_fraction`` of the iterations.
+        curriculum_fraction: share of the iterations over which ``H`` grows to ``H_max``.
+        H_test: evaluation rollout length in steps (200 = 10 s at dt 0.05).
+        n_test: number of test initial states.
+
+    Optimisation:
+        iterations: training iterations; each is ``attacker_steps`` Adam steps for the attacker
+            (minimising J) then ``defender_steps`` for the defender (maximising J);
+            ``attacker_steps = 0`` trains the defender against a fixed (initial) attacker.
+        batch_size: initial states per iteration (one batch, shared by both phases).
+        lr_attacker, lr_defender: Adam learning rates.
+        grad_clip: max global gradient norm per player (``None``: no clipping).
+        semantics: ``"exact"`` or a smooth variant of the torch backend (training only;
+            evaluation is always exact, in float64).
+        temperature: smooth-semantics temperature (``None``: the backend's default).
+        temperature_final: if set, the temperature moves geometrically from ``temperature`` to
+            ``temperature_final`` over training.
+
+    Networks:
+        attacker_hidden, defender_hidden: hidden layer widths (LeakyReLU between layers).
+        noise_dim: attacker noise dimension (``None``: the plugin's ``noise_dim``).
+
+    Strategy knobs (beyond the paper):
+        attackers: size K of the attacker population, trained in parallel (vectorised).
+        defender_target: ``"worst"`` trains the defender against the member with the lowest J
+            per initial state, ``"all"`` against the mean over members.
+        attacker_restarts: number of evenly spaced moments at which the weakest attacker (the
+            highest mean J) is re-initialised, optimiser state included.
+        scripted_mix: fraction of each defender batch rolled out against scripted environments.
+        scripted_envs: names of the scripted environments to mix in (empty: all of them).
+
+    Bookkeeping:
+        seed: seeds every random stream of training (initial states, noise, initialisation).
+        test_seed: seeds the test set and the evaluation noise (the same for every run, so that
+            runs with different seeds are compared on the same test states).
+        device: ``"cpu"`` or ``"cuda"`` (or ``"cuda:N"``).
+        threads: CPU threads for torch, set by the CLIs (``None``: torch's default). One thread
+            is the default because the tensors are small: a second intra-op thread buys little,
+            and on a busy machine spinning threads slow small ops down a hundredfold.
+        dtype: ``"float32"`` or ``"float64"`` for training.
+        checkpoint_every: iterations between checkpoints (one is always written at the end).
+        n_scenarios: most violating test scenarios saved per controller.
+    """
+
+    dt: float = 0.05
+    H: int = 40
+    h: int = 10
+    H_max: int | None = None
+    curriculum_fraction: float = 0.5
+    H_test: int = 200
+    n_test: int = 1000
+    iterations: int = 500
+    attacker_steps: int = 1
+    defender_steps: int = 2
+    batch_size: int = 256
+    lr_attacker: float = 1e-3
+    lr_defender: float = 1e-3
+    grad_clip: float | None = 10.0
+    semantics: str = "exact"
+    temperature: float | None = None
+    temperature_final: float | None = None
+    attacker_hidden: tuple[int, ...] = (10,)
+    defender_hidden: tuple[int, ...] = (10, 10)
+    noise_dim: int | None = None
+    attackers: int = 1
+    defender_target: str = "worst"
+    attacker_restarts: int = 0
+    scripted_mix: float = 0.0
+    scripted_envs: tuple[str, ...] = field(default_factory=tuple)
+    seed: int = 0
+    test_seed: int = 2021
+    device: str = "cpu"
+    threads: int | None = 1
+    dtype: str = "float32"
+    checkpoint_every: int = 50
+    n_scenarios: int = 3
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (tuples become lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` applied (checked like any other layer)."""
+        for key in changes:
+            if key not in _FIELDS:
+                raise _unknown_key(key, "replace")
+        coerced = {k: _coerce(k, v, "replace") for k, v in changes.items()}
+        return dataclasses.replace(self, **coerced)
+
+    def horizon_at(self, iteration: int) -> int:
+        """Training horizon (steps) at 0-based ``iteration``, following the curriculum."""
+        if self.H_max is None or self.H_max == self.H:
+            return self.H
+        span = max(1, round(self.curriculum_fraction * self.iterations) - 1)
+        frac = min(1.0, iteration / span)
+        return int(round(self.H + (self.H_max - self.H) * frac))
+
+    def temperature_at(self, iteration: int) -> float | None:
+        """Smooth-semantics temperature at 0-based ``iteration`` (geometric schedule)."""
+        if self.temperature is None or self.temperature_final is None:
+            return self.temperature
+        frac = iteration / max(1, self.iterations - 1)
+        return float(self.temperature * (self.temperature_final / self.temperature) ** frac)
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+
+def _validate(cfg: TrainConfig) -> None:
+    def need(ok: bool, key: str, what: str) -> None:
+        if not ok:
+            raise ConfigError(f"{key} = {getattr(cfg, key)!r}: expected {what}")
+
+    for key in ("H", "h", "H_test", "n_test", "iterations", "defender_steps",
+                "batch_size", "attackers", "checkpoint_every"):
+        need(getattr(cfg, key) >= 1, key, "an integer >= 1")
+    for key in ("attacker_steps", "attacker_restarts", "n_scenarios"):
+        need(getattr(cfg, key) >= 0, key, "an integer >= 0")
+    need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
+    need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
+    need(0 < cfg.curriculum_fraction <= 1, "curriculum_fraction", "a number in (0, 1]")
+    need(cfg.dt > 0 and math.isfinite(cfg.dt), "dt", "a positive number")
+    for key in ("lr_attacker", "lr_defender"):
+        need(getattr(cfg, key) > 0, key, "a positive number")
+    need(cfg.grad_clip is None or cfg.grad_clip > 0, "grad_clip", "None or a positive number")
+    need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
+    for key in ("temperature", "temperature_final"):
+        need(getattr(cfg, key) is None or getattr(cfg, key) > 0, key, "None or a positive number")
+    need(all(w >= 1 for w in cfg.attacker_hidden), "attacker_hidden", "a list of widths >= 1")
+    need(all(w >= 1 for w in cfg.defender_hidden), "defender_hidden", "a list of widths >= 1")
+    need(cfg.noise_dim is None or cfg.noise_dim >= 0, "noise_dim", "None or an integer >= 0")
+    need(cfg.defender_target in ("worst", "all"), "defender_target", "'worst' or 'all'")
+    need(0 <= cfg.scripted_mix < 1, "scripted_mix", "a fraction in [0, 1)")
+    need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")
+    need(cfg.threads is None or cfg.threads >= 1, "threads", "None or an integer >= 1")
+    need(cfg.device == "cpu" or cfg.device.startswith("cuda"), "device", "'cpu' or 'cuda[:N]'")
+
+
+def _did_you_mean(name: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _unknown_key(key: str, where: str) -> ConfigError:
+    return ConfigError(f"unknown hyperparameter {key!r} ({where}){_did_you_mean(key, _FIELDS)}")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(key: str, value: Any, where: str) -> Any:
+    """``value`` converted to the declared type of field ``key`` (strings are parsed)."""
+    hint = typing.get_type_hints(TrainConfig)[key]
+    options = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
+    errors = []
+    for tp in options:
+        try:
+            return _coerce_to(tp, value)
+        except (TypeError, ValueError) as exc:
+            errors.append(str(exc))
+    expected = " or ".join(_describe(tp) for tp in options)
+    raise ConfigError(f"{key} = {value!r} ({where}): expected {expected}")
+
+
+def _describe(tp: Any) -> str:
+    if tp is type(None):
+        return "none"
+    if typing.get_origin(tp) is tuple:
+        return f"a list of {_type_name(typing.get_args(tp)[0])}"
+    return _type_name(tp)
+
+
+def _coerce_to(tp: Any, value: Any) -> Any:
+    if tp is type(None):
+        if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null", "")):
+            return None
+        raise ValueError("not none")
+    if typing.get_origin(tp) is tuple:
+        item = typing.get_args(tp)[0]
+        if isinstance(value, str):
+            text = value.strip().strip("[]()")
+            value = [v for v in (p.strip().strip("'\"") for p in text.split(",")) if v]
+        if not isinstance(value, (list, tuple)):
+            raise TypeError("not a list")
+        return tuple(_coerce_to(item, v) for v in value)
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
+            return value.lower() in ("true", "1", "yes")
+        raise TypeError("not a bool")
+    if tp is int:
+        if isinstance(value, bool):
+            raise TypeError("bool is not int")
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, str):
+            return int(value.strip())
+        raise TypeError("not an int")
+    if tp is float:
+        if isinstance(value, bool):
+            raise TypeError("bool is not float")
+        if isinstance(value, (int, float)):
+            return float(value)
+        if isinstance(value, str):
+            return float(value.strip())
+        raise TypeError("not a float")
+    if tp is str:
+        if isinstance(value, str):
+            return value.strip()
+        raise TypeError("not a string")
+    raise TypeError(f"unsupported type {tp}")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``KEY=VALUE`` and convert VALUE to the type of KEY.
+
+    Raises:
+        ConfigError: no ``=``, an unknown key, or a value of the wrong type.
+
+    Example:
+        >>> parse_override("defender_hidden=16,16")
+        ('defender_hidden', (16, 16))
+    """
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE")
+    key, value = (p.strip() for p in text.split("=", 1))
+    if key not in _FIELDS:
+        raise _unknown_key(key, "--set")
+    return key, _coerce(key, value, "--set")
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    if isinstance(data.get("train"), dict):
+        rest = {k: v for k, v in data.items() if k != "train"}
+        data = {**rest, **data["train"]}
+    return data
+
+
+def resolve_config(
+    *,
+    base: TrainConfig | None = None,
+    plugin_defaults: Mapping[str, Any] | None = None,
+    config_file: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    **explicit: Any,
+) -> TrainConfig:
+    """Resolve the layers into one checked :class:`TrainConfig`.
+
+    Args:
+        base: the starting point (default: the library defaults).
+        plugin_defaults: the plugin's ``default_hparams``.
+        config_file: a TOML file of ``key = value`` pairs (top level or a ``[train]`` table).
+        overrides: ``"KEY=VALUE"`` strings (``--set``), applied in order.
+        **explicit: values from dedicated CLI flags (``iterations=...``); ``None`` is ignored.
+
+    Returns:
+        the resolved configuration.
+
+    Raises:
+        ConfigError: an unknown key, a value of the wrong type, or an inconsistent combination.
+
+    Example:
+        >>> resolve_config(overrides=["batch_size=64"]).batch_size
+        64
+    """
+    values = dataclasses.asdict(base) if base is not None else {}
+    layers: list[tuple[str, Mapping[str, Any]]] = [("plugin default_hparams", plugin_defaults or {})]
+    if config_file is not None:
+        layers.append((str(config_file), _read_toml(Path(config_file))))
+    for where, layer in layers:
+        for key, value in layer.items():
+            if key not in _FIELDS:
+                raise _unknown_key(key, where)
+            values[key] = _coerce(key, value, where)
+    for text in overrides:
+        key, value = parse_override(text)
+        values[key] = value
+    for key, value in explicit.items():
+        if value is None:
+            continue
+        if key not in _FIELDS:
+            raise _unknown_key(key, "argument")
+        values[key] = _coerce(key, value, "argument")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return TrainConfig(**values)

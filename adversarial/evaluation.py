@@ -1,0 +1,206 @@
+"""Evaluation: every controller against every environment on one seeded test set.
+
+Test set: ``n_test`` initial states from the plugin's ``"test"`` split (seeded by
+``config.test_seed``), simulated for ``H_test`` steps in float64. Controllers: the trained
+defender and each baseline; environments: the trained attacker and each scripted environment.
+For every pair there is one batched rollout over all test states.
+
+Per requirement ``phi`` a rollout scores ``rho = G(phi)`` at time 0: the minimum over the whole
+trajectory of the requirement's robustness signal, exact semantics. It is *satisfied* if
+``rho > 0``. Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
+
+The attacker with a population of ``K`` members: every state is rolled out against every member
+and the *per-state most violating member* (lowest weighted robustness, the spec's weights) is
+kept. This is what a test generator does (keep the worst scenario found), and it is stronger than
+any single member; with ``K = 1`` it is the paper's attacker.
+
+Test sets: ``"all"``; if :meth:`System.certify` certifies any state, also ``"viable"`` and
+``"lost"`` (each only when non-empty). On lost states the *falsification rate* of an environment
+against a controller is the share of them where some requirement is violated.
+
+Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
+noise sequence.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from adversarial.config import TrainConfig
+from adversarial.objective import combine
+from adversarial.policies import (
+    AttackerEnvironment,
+    AttackerPopulation,
+    Defender,
+    DefenderController,
+)
+from adversarial.rollout import Rollout, rollout
+from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller, Environment, System
+
+__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate"]
+
+DEFENDER, ATTACKER = "defender", "attacker"
+
+
+@dataclass(frozen=True)
+class PairResult:
+    """One (controller, environment) pair over the test set.
+
+    Attributes:
+        robustness: requirement -> ``[N]`` float64, ``G(phi)`` at time 0 of each rollout.
+        combined: ``[N]`` weighted mean over requirements (the spec's weights).
+        rollout: the float64 CPU rollout ``[N, H_test + 1, S]`` (kept for the attacker only).
+    """
+
+    controller: str
+    environment: str
+    robustness: dict[str, np.ndarray]
+    combined: np.ndarray
+    rollout: Rollout | None = None
+
+
+@dataclass
+class Evaluation:
+    """Everything the report needs.
+
+    Attributes:
+        rows: ``{"controller", "environment", "test_set", "requirement", "satisfied_fraction",
+            "robustness_mean", "robustness_min"}`` dicts.
+        certification: counts ``{"viable", "lost", "undetermined"}``.
+        codes: ``[N]`` certification code of each test state.
+        falsification: ``{"controller", "environment", "lost_states", "falsified_fraction"}``.
+        scenarios: the most violating test states against the attacker, per controller:
+            ``{"controller", "rank", "state_index", "robustness", "violated"}``.
+        pairs: ``(controller, environment)`` -> :class:`PairResult`.
+        time: ``[H_test + 1]`` seconds.
+        initial: ``[N, S]`` float64 test states.
+    """
+
+    rows: list[dict[str, Any]]
+    certification: dict[str, int]
+    codes: np.ndarray
+    falsification: list[dict[str, Any]]
+    scenarios: list[dict[str, Any]]
+    pairs: dict[tuple[str, str], PairResult]
+    time: np.ndarray
+    initial: torch.Tensor
+    controllers: list[str] = field(default_factory=list)
+    environments: list[str] = field(default_factory=list)
+
+
+def _requirement_scores(system: System, spec: Any, states: torch.Tensor) -> dict[str, torch.Tensor]:
+    from stl.syntax import Always
+
+    # The NumPy backend is the reference exact monitor (float64, O(T) windows).
+    signals = {k: v.detach().cpu().double().numpy() for k, v in system.signal_values(states).items()}
+    return {req.name: torch.from_numpy(Always(req.formula).robustness(signals, dt=system.dt)[..., 0])
+            .to(states.device) for req in spec.requirements}
+
+
+def _run_pair(system: System, spec: Any, controller: Controller, environment: Environment,
+              initial: torch.Tensor, steps: int, seed: int, members: int) -> tuple[dict, Rollout]:
+    gen = torch.Generator(device=initial.device).manual_seed(seed)
+    n = initial.shape[0]
+    run = rollout(system, controller, environment, initial.repeat(members, 1), steps, generator=gen)
+    scores = _requirement_scores(system, spec, run.states)
+    if members > 1:
+        # Keep, per state, the member whose rollout has the lowest weighted robustness.
+        combined = combine(spec, scores).reshape(members, n)
+        rows = combined.argmin(dim=0) * n + torch.arange(n, device=initial.device)
+        scores = {k: v[rows] for k, v in scores.items()}
+        run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
+    return scores, run
+
+
+def _float64(module: torch.nn.Module) -> Any:
+    return copy.deepcopy(module).to(torch.float64)
+
+
+def _rows(ctrl: str, env: str, scores: dict[str, np.ndarray], sets: dict[str, np.ndarray]) -> list[dict]:
+    rows = []
+    for test_set, mask in sets.items():
+        for req, rho in scores.items():
+            sub = rho[mask]
+            rows.append({
+                "controller": ctrl, "environment": env, "test_set": test_set, "requirement": req,
+                "satisfied_fraction": float((sub > 0).mean()),
+                "robustness_mean": float(sub.mean()),
+                "robustness_min": float(sub.min()),
+            })
+    return rows
+
+
+@torch.no_grad()
+def evaluate(
+    system: System,
+    spec: Any,
+    defender: Defender,
+    attacker: AttackerPopulation,
+    config: TrainConfig,
+) -> Evaluation:
+    """Evaluate the trained players and the plugin's baselines and scripted environments.
+
+    Args:
+        system: the plugin instance.
+        spec: the parsed spec (as used in training).
+        defender, attacker: the trained networks (copied to float64; the originals are untouched).
+        config: supplies ``n_test``, ``H_test``, ``test_seed``, ``device``, ``n_scenarios``.
+
+    Returns:
+        the :class:`Evaluation`.
+    """
+    device = torch.device(config.device)
+    gen = torch.Generator().manual_seed(config.test_seed)
+    initial = system.sample_initial(config.n_test, gen, "test", torch.float64).to(device)
+    codes = system.certify(initial, config.H_test).cpu().numpy()
+    sets = {"all": np.ones(len(codes), dtype=bool)}
+    if (codes != UNDETERMINED).any():
+        for name, code in (("viable", VIABLE), ("lost", LOST)):
+            if (codes == code).any():
+                sets[name] = codes == code
+    certification = {"viable": int((codes == VIABLE).sum()), "lost": int((codes == LOST).sum()),
+                     "undetermined": int((codes == UNDETERMINED).sum())}
+
+    controllers: dict[str, Controller] = {DEFENDER: DefenderController(_float64(defender))}
+    controllers.update(system.baselines())
+    environments: dict[str, tuple[Environment, int]] = {
+        ATTACKER: (AttackerEnvironment(_float64(attacker)), attacker.members)
+    }
+    environments.update({k: (v, 1) for k, v in system.scripted_environments().items()})
+
+    rows: list[dict[str, Any]] = []
+    falsification: list[dict[str, Any]] = []
+    pairs: dict[tuple[str, str], PairResult] = {}
+    lost = codes == LOST
+    for cname, controller in controllers.items():
+        for ename, (environment, members) in environments.items():
+            scores_t, run = _run_pair(system, spec, controller, environment, initial,
+                                      config.H_test, config.test_seed + 1, members)
+            scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
+            combined = combine(spec, scores)
+            keep = None
+            if ename == ATTACKER:
+                keep = Rollout(run.states.cpu(), run.u_a.cpu(), run.u_e.cpu(), run.time.cpu())
+            pairs[cname, ename] = PairResult(cname, ename, scores, combined, keep)
+            rows += _rows(cname, ename, scores, sets)
+            if lost.any():
+                violated = np.stack([v <= 0 for v in scores.values()]).any(axis=0)
+                falsification.append({"controller": cname, "environment": ename,
+                                      "lost_states": int(lost.sum()),
+                                      "falsified_fraction": float(violated[lost].mean())})
+
+    scenarios = []
+    for cname in controllers:
+        pair = pairs[cname, ATTACKER]
+        for rank, idx in enumerate(np.argsort(pair.combined, kind="stable")[: config.n_scenarios]):
+            violated = [k for k, v in pair.robustness.items() if v[idx] <= 0]
+            scenarios.append({"controller": cname, "rank": rank + 1, "state_index": int(idx),
+                              "robustness": float(pair.combined[idx]), "violated": violated})
+    time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
+    return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
+                      initial.cpu(), list(controllers), list(environments))

@@ -1,0 +1,127 @@
+"""The paper's objective J: cumulative windowed robustness of a spec over a rollout.
+
+For a rollout with ``T`` samples and windows of ``h`` samples, window ``t`` (``t = 0 .. T-h``)
+is ``xi[t : t+h]``. Each requirement ``phi_i`` is scored on each window by its robustness at the
+window's first sample with the signals clipped to the window (``R_phi_i(xi[t : t+h])``); the
+requirements are combined with the spec's weights ``alpha_i``::
+
+    R_Phi(window) = sum_i alpha_i * R_phi_i(window) / sum_i alpha_i
+    J(s_0)        = sum over windows t of R_Phi(xi[t : t+h])
+
+and the training objective is ``J`` averaged over the batch. The windowed robustness comes from
+``stl.backends.torch.sliding_robustness`` (one tensor op for every window at once).
+
+Example:
+    >>> import torch
+    >>> from stl import parse_spec
+    >>> spec = parse_spec("require r: x >= 0 weight 2")
+    >>> objective(spec, {"x": torch.tensor([[1.0, 2.0, 3.0]])}, h=2, dt=1.0).item()
+    3.0
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+
+__all__ = ["combine", "combined_robustness", "objective", "objective_per_sample", "window_robustness"]
+
+
+def _sliding(formula: Any, signals: Mapping[str, torch.Tensor], h: int, dt: float,
+             semantics: str, temperature: float | None) -> torch.Tensor:
+    from stl.backends import torch as backend
+
+    fn = getattr(backend, "sliding_robustness", None)
+    if fn is not None:
+        return fn(formula, signals, h, dt=dt, semantics=semantics, temperature=temperature)
+    # Fallback with the same meaning: every window as its own short trace, [B, W, h] at once.
+    windows = {k: v.unfold(-1, h, 1) for k, v in signals.items() if k in formula.signals}
+    return formula.robustness(windows, dt=dt, semantics=semantics, temperature=temperature)[..., 0]
+
+
+def window_robustness(
+    spec: Any,
+    signals: Mapping[str, torch.Tensor],
+    h: int,
+    *,
+    dt: float,
+    semantics: str = "exact",
+    temperature: float | None = None,
+) -> dict[str, torch.Tensor]:
+    """Robustness of every requirement on every window of ``h`` samples.
+
+    Args:
+        spec: a parsed spec (``spec.requirements``: ``name``, ``formula``, ``weight``).
+        signals: name -> ``[B, T]`` tensors.
+        h: window length in samples (``1 <= h <= T``).
+        dt: sampling period.
+        semantics, temperature: passed to the torch backend.
+
+    Returns:
+        requirement name -> ``[B, T - h + 1]``.
+    """
+    return {
+        req.name: _sliding(req.formula, signals, h, dt, semantics, temperature)
+        for req in spec.requirements
+    }
+
+
+def combined_robustness(
+    spec: Any,
+    signals: Mapping[str, torch.Tensor],
+    h: int,
+    *,
+    dt: float,
+    semantics: str = "exact",
+    temperature: float | None = None,
+) -> torch.Tensor:
+    """``R_Phi`` of every window: the weighted mean of the requirements, ``[B, T - h + 1]``."""
+    per_req = window_robustness(spec, signals, h, dt=dt, semantics=semantics, temperature=temperature)
+    return combine(spec, per_req)
+
+
+def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:
+    """Weighted mean ``sum_i alpha_i * values[phi_i] / sum_i alpha_i`` over the spec's requirements.
+
+    Args:
+        spec: supplies the requirements' names and weights.
+        values: requirement name -> tensors of one common shape.
+
+    Returns:
+        a tensor of that shape.
+    """
+    weights = [float(req.weight) for req in spec.requirements]
+    total = sum(weights)
+    return sum(w * values[req.name] for w, req in zip(weights, spec.requirements)) / total
+
+
+def objective_per_sample(
+    spec: Any,
+    signals: Mapping[str, torch.Tensor],
+    h: int,
+    *,
+    dt: float,
+    semantics: str = "exact",
+    temperature: float | None = None,
+) -> torch.Tensor:
+    """``J(s_0)`` per rollout: the sum over windows of ``R_Phi``, shape ``[B]``."""
+    return combined_robustness(
+        spec, signals, h, dt=dt, semantics=semantics, temperature=temperature
+    ).sum(dim=-1)
+
+
+def objective(
+    spec: Any,
+    signals: Mapping[str, torch.Tensor],
+    h: int,
+    *,
+    dt: float,
+    semantics: str = "exact",
+    temperature: float | None = None,
+) -> torch.Tensor:
+    """The training objective: :func:`objective_per_sample` averaged over the batch (a scalar)."""
+    return objective_per_sample(
+        spec, signals, h, dt=dt, semantics=semantics, temperature=temperature
+    ).mean()

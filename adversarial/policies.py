@@ -1,0 +1,213 @@
+"""Attacker and defender networks, and their wrapping as Environment / Controller.
+
+* :class:`Defender`: ``o_a -> u_a``, an MLP on the system's normalised defender observation,
+  squashed into ``defender_action`` (paper: 2 hidden layers of 10, LeakyReLU).
+* :class:`AttackerPopulation`: ``K`` independent attackers ``(o_e, z) -> u_e``, evaluated in one
+  batched matrix product (parameters have a leading ``[K]`` dimension); ``K = 1`` is the paper's
+  single attacker (1 hidden layer of 10). A batch of ``K * B`` states is split into ``K`` blocks,
+  member ``k`` acting on block ``k``.
+
+Initialisation draws from an explicit generator (uniform in ``±1/sqrt(fan_in)``, as
+``torch.nn.Linear``), so that a seed fixes the networks whatever else used the global RNG.
+
+Example:
+    >>> import torch
+    >>> net = PopulationMLP(2, 3, (4,), 1, generator=torch.Generator().manual_seed(0))
+    >>> net(torch.zeros(2, 5, 3)).shape
+    torch.Size([2, 5, 1])
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import nn
+
+from adversarial.system import ActionSpace, Controller, Environment, System
+
+__all__ = ["AttackerEnvironment", "AttackerPopulation", "Defender", "DefenderController",
+           "PopulationMLP"]
+
+_SLOPE = 0.01  # LeakyReLU negative slope (torch's default)
+
+
+class PopulationMLP(nn.Module):
+    """``K`` independent MLPs of the same shape, applied block-wise: ``[K, B, in] -> [K, B, out]``.
+
+    Args:
+        members: K.
+        in_dim, out_dim: input and output widths.
+        hidden: hidden widths; LeakyReLU after each hidden layer, none after the last.
+        generator: source of the initial weights.
+        dtype: parameter dtype.
+    """
+
+    def __init__(
+        self,
+        members: int,
+        in_dim: int,
+        hidden: Sequence[int],
+        out_dim: int,
+        *,
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__()
+        widths = [in_dim, *hidden, out_dim]
+        self.members = members
+        self.weights = nn.ParameterList(
+            nn.Parameter(torch.empty(members, a, b, dtype=dtype)) for a, b in zip(widths, widths[1:])
+        )
+        self.biases = nn.ParameterList(
+            nn.Parameter(torch.empty(members, b, dtype=dtype)) for b in widths[1:]
+        )
+        self.reset_parameters(generator)
+
+    @torch.no_grad()
+    def reset_parameters(
+        self, generator: torch.Generator | None = None, members: Sequence[int] | None = None
+    ) -> None:
+        """Re-draw the weights of ``members`` (default: all) from ``generator``."""
+        idx = list(range(self.members)) if members is None else list(members)
+        for w, b in zip(self.weights, self.biases):
+            bound = 1.0 / math.sqrt(w.shape[1])
+            for k in idx:
+                # Drawn on the CPU so that a seed gives the same networks on every device.
+                for p in (w[k], b[k]):
+                    fresh = torch.rand(p.shape, generator=generator, dtype=torch.float64)
+                    p.copy_(((2 * fresh - 1) * bound).to(p.dtype))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``x [K, B, in]`` -> ``[K, B, out]``."""
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b.unsqueeze(1), x, w)
+            if i < last:
+                x = torch.nn.functional.leaky_relu(x, _SLOPE)
+        return x
+
+
+def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:
+    return generator if generator is None or generator.device.type == "cpu" else None
+
+
+class _Squash(nn.Module):
+    """``ActionSpace.squash`` with the box kept as buffers (no tensor built per step)."""
+
+    def __init__(self, space: ActionSpace, dtype: torch.dtype) -> None:
+        super().__init__()
+        low = torch.tensor(space.low, dtype=dtype)
+        high = torch.tensor(space.high, dtype=dtype)
+        self.register_buffer("centre", (high + low) / 2, persistent=False)
+        self.register_buffer("radius", (high - low) / 2, persistent=False)
+
+    def forward(self, raw: torch.Tensor) -> torch.Tensor:
+        return self.centre + self.radius * torch.tanh((raw - self.centre) / self.radius)
+
+
+class Defender(nn.Module):
+    """The defender ``D(theta_D, o_a) -> u_a``: ``[B, Oa]`` raw observations -> ``[B, A]`` actions.
+
+    Args:
+        system: supplies observation normalisation and the action box.
+        hidden: hidden widths.
+        generator: CPU generator for the initial weights.
+        dtype: parameter dtype.
+    """
+
+    def __init__(
+        self,
+        system: System,
+        hidden: Sequence[int] = (10, 10),
+        *,
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__()
+        self.system = system
+        self.net = PopulationMLP(
+            1, len(system.defender_obs), hidden, system.defender_action.dim,
+            generator=_cpu_generator(generator), dtype=dtype,
+        )
+        self.squash = _Squash(system.defender_action, dtype)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = self.system.normalise_defender_obs(obs).to(self.net.weights[0].dtype)
+        return self.squash(self.net(x.unsqueeze(0))[0])
+
+
+class AttackerPopulation(nn.Module):
+    """``K`` attackers ``A_k(theta_k, o_e, z) -> u_e``: ``[K*B, Oe]``, ``[K*B, Z]`` -> ``[K*B, E]``.
+
+    Row block ``k`` (rows ``k*B .. (k+1)*B - 1``) is acted on by member ``k``.
+    """
+
+    def __init__(
+        self,
+        system: System,
+        members: int = 1,
+        hidden: Sequence[int] = (10,),
+        noise_dim: int | None = None,
+        *,
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        super().__init__()
+        self.system = system
+        self.noise_dim = system.noise_dim if noise_dim is None else noise_dim
+        self.members = members
+        self.net = PopulationMLP(
+            members, len(system.attacker_obs) + self.noise_dim, hidden, system.attacker_action.dim,
+            generator=_cpu_generator(generator), dtype=dtype,
+        )
+        self.squash = _Squash(system.attacker_action, dtype)
+
+    def reinitialise(self, members: Sequence[int], generator: torch.Generator | None) -> None:
+        """Fresh weights for the given members (an attacker restart)."""
+        self.net.reset_parameters(_cpu_generator(generator), members)
+
+    def forward(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        k = self.members
+        if obs.shape[0] % k:
+            raise ValueError(f"batch of {obs.shape[0]} rows does not split into {k} attacker blocks")
+        x = torch.cat([self.system.normalise_attacker_obs(obs), z], dim=-1)
+        x = x.to(self.net.weights[0].dtype).reshape(k, obs.shape[0] // k, -1)
+        out = self.net(x).reshape(obs.shape[0], -1)
+        return self.squash(out)
+
+
+class DefenderController(Controller):
+    """A :class:`Defender` as a memoryless :class:`~adversarial.system.Controller`."""
+
+    def __init__(self, defender: Defender) -> None:
+        self.defender = defender
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
+        return None
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any) -> tuple[torch.Tensor, Any]:
+        return self.defender(obs).to(state.dtype), memory
+
+
+class AttackerEnvironment(Environment):
+    """An :class:`AttackerPopulation` as an :class:`~adversarial.system.Environment`.
+
+    Draws fresh noise ``z ~ N(0, I)`` every step from the generator given to :meth:`reset`
+    (the memory); rollouts from the same generator state are identical.
+    """
+
+    def __init__(self, population: AttackerPopulation) -> None:
+        self.population = population
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
+        return generator
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any) -> tuple[torch.Tensor, Any]:
+        z = torch.randn(
+            (state.shape[0], self.population.noise_dim), generator=memory,
+            dtype=state.dtype, device=state.device,
+        )
+        return self.population(obs, z).to(state.dtype), memory

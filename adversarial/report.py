@@ -1,0 +1,258 @@
+"""The run's report: ``report.json``, ``report.md``, ``plots/*.png`` and ``scenarios/*.csv``.
+
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``), so
+a reader never sees half a report. Plots use matplotlib's Agg backend.
+
+``report.json``::
+
+    {"plugin": str, "train_seconds": float, "iterations": int,
+     "evaluation": [{"controller", "environment", "test_set", "requirement",
+                     "satisfied_fraction", "robustness_mean", "robustness_min"}, ...],
+     "certification": {"viable": int, "lost": int, "undetermined": int},
+     "falsification": [{"controller", "environment", "lost_states", "falsified_fraction"}, ...],
+     "scenarios": [{"controller", "rank", "state_index", "robustness", "violated", "file"}, ...],
+     "plots": [relative paths]}
+
+Scenario CSVs have a ``time`` column, one column per signal, and one per action component
+(``ua_<name>``, ``ue_<name>``); actions are held between samples, so the last row repeats the
+final action. ``stl check SPEC scenarios/FILE.csv`` re-checks them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
+from adversarial.system import LOST, UNDETERMINED, VIABLE, System
+
+__all__ = ["REPORT_JSON", "REPORT_MD", "write_report"]
+
+REPORT_JSON, REPORT_MD = "report.json", "report.md"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _atomic_savefig(figure: Any, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    figure.savefig(tmp, dpi=110, bbox_inches="tight")
+    os.replace(tmp, path)
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _figure(**kw: Any) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return Figure(**kw)
+
+
+def _run_arrays(system: System, states: Any, u_a: Any, u_e: Any) -> dict[str, np.ndarray]:
+    signals = system.signal_values(states.unsqueeze(0))
+    out = {k: v[0].detach().cpu().numpy() for k, v in signals.items()}
+    out["u_a"] = u_a.detach().cpu().numpy()
+    out["u_e"] = u_e.detach().cpu().numpy()
+    return out
+
+
+def _scenario_csv(system: System, time: np.ndarray, run: Mapping[str, np.ndarray]) -> str:
+    names = list(system.signal_names())
+    ua = np.vstack([run["u_a"], run["u_a"][-1:]]) if len(run["u_a"]) else np.zeros((len(time), 0))
+    ue = np.vstack([run["u_e"], run["u_e"][-1:]]) if len(run["u_e"]) else np.zeros((len(time), 0))
+    header = ["time", *names, *(f"ua_{n}" for n in system.defender_action.names),
+              *(f"ue_{n}" for n in system.attacker_action.names)]
+    cols = np.column_stack([time, *(run[n] for n in names), ua, ue])
+    lines = [",".join(header)] + [",".join(f"{x:.17g}" for x in row) for row in cols]
+    return "\n".join(lines) + "\n"
+
+
+def _plot_state(ev: Evaluation) -> int:
+    viable = np.flatnonzero(ev.codes == VIABLE)
+    return int(viable[0]) if len(viable) else 0
+
+
+def _trajectory_plot(system: System, ev: Evaluation, path: Path) -> None:
+    idx = _plot_state(ev)
+    runs = {}
+    for ctrl in ev.controllers:
+        r = ev.pairs[ctrl, ATTACKER].rollout
+        runs[ctrl] = _run_arrays(system, r.states[idx], r.u_a[idx], r.u_e[idx])
+    n_panels = len(system.signals) + system.defender_action.dim + system.attacker_action.dim
+    fig = _figure(figsize=(8, 1.8 * n_panels + 1))
+    system.plot_trajectory(fig, ev.time, runs)
+    fig.suptitle(f"{system.name}: controllers against the trained attacker, test state {idx}")
+    _atomic_savefig(fig, path)
+
+
+_CERT_COLOURS = {VIABLE: ("viable", "tab:green"), LOST: ("lost", "tab:red"),
+                 UNDETERMINED: ("undetermined", "tab:gray")}
+
+
+def _scatter_plots(ev: Evaluation, plots: Path) -> list[Path]:
+    out = []
+    baselines = [c for c in ev.controllers if c != DEFENDER]
+    if not baselines:
+        return out
+    for req in ev.pairs[DEFENDER, ATTACKER].robustness:
+        fig = _figure(figsize=(4.5 * len(baselines), 4.5))
+        axes = fig.subplots(1, len(baselines), squeeze=False)[0]
+        y = ev.pairs[DEFENDER, ATTACKER].robustness[req]
+        for ax, base in zip(axes, baselines):
+            x = ev.pairs[base, ATTACKER].robustness[req]
+            for code, (label, colour) in _CERT_COLOURS.items():
+                mask = ev.codes == code
+                if mask.any():
+                    ax.scatter(x[mask], y[mask], s=6, c=colour, label=f"{label} ({mask.sum()})")
+            finite = np.concatenate([x[np.isfinite(x)], y[np.isfinite(y)]])
+            if finite.size:
+                lo, hi = finite.min(), finite.max()
+                ax.plot([lo, hi], [lo, hi], "k:", lw=0.8)
+            ax.axhline(0, color="k", lw=0.5)
+            ax.axvline(0, color="k", lw=0.5)
+            ax.set_xlabel(f"{base} robustness")
+            ax.set_ylabel("defender robustness")
+            ax.set_title(f"{req}, against the attacker")
+            ax.legend(loc="best", fontsize=7)
+        path = plots / f"scatter_{req}.png"
+        _atomic_savefig(fig, path)
+        out.append(path)
+    return out
+
+
+def _training_plot(metrics: Sequence[Mapping[str, Any]], path: Path) -> None:
+    fig = _figure(figsize=(8, 4))
+    ax = fig.subplots()
+    it = [m["iteration"] for m in metrics]
+    att = [(m["iteration"], m["J_attacker"]) for m in metrics if m.get("J_attacker") is not None]
+    if att:
+        ax.plot(*zip(*att), label="J (attacker phase)")
+    ax.plot(it, [m["J_defender"] for m in metrics], label="J (defender phase)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("J")
+    twin = ax.twinx()
+    twin.plot(it, [m["satisfied"] for m in metrics], color="tab:green", alpha=0.6, label="satisfied")
+    twin.set_ylabel("satisfied fraction")
+    twin.set_ylim(-0.02, 1.02)
+    lines = ax.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="best")
+    _atomic_savefig(fig, path)
+
+
+def _markdown(report: Mapping[str, Any]) -> str:
+    out = [f"# Report: {report['plugin']}", "",
+           f"- iterations: {report['iterations']}",
+           f"- training time: {report['train_seconds']:.1f} s", ""]
+    cert = report["certification"]
+    out += ["## Certification of the test states", "",
+            "| viable | lost | undetermined |", "|---:|---:|---:|",
+            f"| {cert['viable']} | {cert['lost']} | {cert['undetermined']} |", ""]
+    out += ["## Evaluation", "",
+            "Robustness of G(requirement) over each whole test trajectory; satisfied means > 0.", "",
+            "| controller | environment | test set | requirement | satisfied | mean | min |",
+            "|---|---|---|---|---:|---:|---:|"]
+    for r in report["evaluation"]:
+        out.append(f"| {r['controller']} | {r['environment']} | {r['test_set']} | {r['requirement']} "
+                   f"| {r['satisfied_fraction']:.3f} | {_fmt(r['robustness_mean'])} "
+                   f"| {_fmt(r['robustness_min'])} |")
+    if report["falsification"]:
+        out += ["", "## Falsification on lost states", "",
+                "Share of the lost test states in which the environment violates a requirement.", "",
+                "| controller | environment | lost states | falsified |", "|---|---|---:|---:|"]
+        for r in report["falsification"]:
+            out.append(f"| {r['controller']} | {r['environment']} | {r['lost_states']} "
+                       f"| {r['falsified_fraction']:.3f} |")
+    if report["scenarios"]:
+        out += ["", "## Most violating scenarios (against the attacker)", "",
+                "| controller | rank | test state | robustness | violated | trace |",
+                "|---|---:|---:|---:|---|---|"]
+        for s in report["scenarios"]:
+            out.append(f"| {s['controller']} | {s['rank']} | {s['state_index']} | "
+                       f"{_fmt(s['robustness'])} | {', '.join(s['violated']) or '-'} | {s['file']} |")
+    out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in report["plots"]]
+    return "\n".join(out) + "\n"
+
+
+def _fmt(x: Any) -> str:
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def write_report(
+    run_dir: str | Path,
+    system: System,
+    evaluation: Evaluation,
+    *,
+    train_seconds: float,
+    iterations: int,
+    metrics: Sequence[Mapping[str, Any]] = (),
+    plots: bool = True,
+) -> dict[str, Any]:
+    """Write the report files into ``run_dir`` and return the report (the JSON content).
+
+    Args:
+        run_dir: the run directory (created if missing).
+        system: the plugin instance (signals, plotting).
+        evaluation: from :func:`adversarial.evaluation.evaluate`.
+        train_seconds, iterations: from training.
+        metrics: the ``metrics.jsonl`` records (for the training curves).
+        plots: draw the PNG plots (tests may turn them off for speed).
+
+    Returns:
+        the report dict, as written to ``report.json``.
+    """
+    run_dir = Path(run_dir)
+    ev = evaluation
+    scenarios = []
+    for s in ev.scenarios:
+        r = ev.pairs[s["controller"], ATTACKER].rollout
+        i = s["state_index"]
+        name = f"scenarios/{s['controller']}-{s['rank']}.csv"
+        run = _run_arrays(system, r.states[i], r.u_a[i], r.u_e[i])
+        _atomic_write(run_dir / name, _scenario_csv(system, ev.time, run))
+        scenarios.append({**s, "file": name})
+    plot_files: list[Path] = []
+    if plots:
+        pdir = run_dir / "plots"
+        _trajectory_plot(system, ev, pdir / "trajectory.png")
+        plot_files.append(pdir / "trajectory.png")
+        plot_files += _scatter_plots(ev, pdir)
+        if metrics:
+            _training_plot(metrics, pdir / "training.png")
+            plot_files.append(pdir / "training.png")
+    report = {
+        "plugin": system.name,
+        "train_seconds": float(train_seconds),
+        "iterations": int(iterations),
+        "evaluation": ev.rows,
+        "certification": ev.certification,
+        "falsification": ev.falsification,
+        "scenarios": scenarios,
+        "plots": [str(p.relative_to(run_dir)) for p in plot_files],
+    }
+    report = _json_safe(report)
+    _atomic_write(run_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")
+    _atomic_write(run_dir / REPORT_MD, _markdown(report))
+    return report

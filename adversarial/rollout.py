@@ -1,0 +1,94 @@
+"""Batched simulation of (system, controller, environment): one Python loop over time steps only.
+
+A rollout of ``steps`` steps from ``initial [B, S]`` has ``steps + 1`` states ``s_0 .. s_steps``
+(the initial state included) and ``steps`` actions per player: ``s[i+1] = step(s[i], u_a[i],
+u_e[i], t[i])`` with ``t[i] = i * dt``. At each step the controller sees the defender observation
+and the environment the attacker observation of ``s[i]``.
+
+Example:
+    >>> import torch
+    >>> from adversarial.system import Controller
+    >>> class Zero(Controller):
+    ...     def reset(self, state, generator=None): return None
+    ...     def act(self, state, obs, step, memory): return torch.zeros(state.shape[0], 1), None
+    >>> class Sys:
+    ...     dt = 0.1
+    ...     def step(self, s, ua, ue, t): return s + 1
+    ...     def observe_defender(self, s): return s
+    ...     def observe_attacker(self, s): return s
+    >>> run = rollout(Sys(), Zero(), Zero(), torch.zeros(4, 2), steps=3)
+    >>> run.states.shape, run.u_a.shape, run.time.tolist()
+    (torch.Size([4, 4, 2]), torch.Size([4, 3, 1]), [0.0, 0.1, 0.2, 0.30000000000000004])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from adversarial.system import Controller, Environment, System
+
+__all__ = ["Rollout", "rollout"]
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """The result of :func:`rollout`.
+
+    Attributes:
+        states: ``[B, steps + 1, S]``, ``s_0`` first.
+        u_a: defender actions ``[B, steps, A]``.
+        u_e: environment actions ``[B, steps, E]``.
+        time: ``[steps + 1]`` time stamps in seconds (``i * dt``), float64 on the states' device.
+    """
+
+    states: torch.Tensor
+    u_a: torch.Tensor
+    u_e: torch.Tensor
+    time: torch.Tensor
+
+
+def rollout(
+    system: System,
+    controller: Controller,
+    environment: Environment,
+    initial: torch.Tensor,
+    steps: int,
+    *,
+    generator: torch.Generator | None = None,
+) -> Rollout:
+    """Simulate ``steps`` steps from ``initial [B, S]``, all ``B`` rollouts at once.
+
+    Args:
+        system: the plugin (dynamics and observations).
+        controller: the defender side (trained defender or a baseline).
+        environment: the attacker side (trained attacker or a scripted environment).
+        initial: initial states ``[B, S]``; their dtype and device are the rollout's.
+        steps: number of steps (>= 0).
+        generator: passed to both players' ``reset`` (noise, random profiles).
+
+    Returns:
+        a :class:`Rollout`; differentiable in every parameter the players and ``step`` use.
+    """
+    state = initial
+    mem_a = controller.reset(initial, generator)
+    mem_e = environment.reset(initial, generator)
+    states, u_as, u_es = [state], [], []
+    for i in range(steps):
+        t = i * system.dt
+        u_a, mem_a = controller.act(state, system.observe_defender(state), i, mem_a)
+        u_e, mem_e = environment.act(state, system.observe_attacker(state), i, mem_e)
+        state = system.step(state, u_a, u_e, t)
+        states.append(state)
+        u_as.append(u_a)
+        u_es.append(u_e)
+    batch = initial.shape[0]
+    empty = initial.new_zeros((batch, 0, 0))
+    time = torch.arange(steps + 1, dtype=torch.float64, device=initial.device) * system.dt
+    return Rollout(
+        states=torch.stack(states, dim=1),
+        u_a=torch.stack(u_as, dim=1) if u_as else empty,
+        u_e=torch.stack(u_es, dim=1) if u_es else empty,
+        time=time,
+    )

@@ -1,0 +1,297 @@
+"""Longitudinal car physics shared by the platoon plugins: one car is a rate-limited integrator.
+
+A car has position ``x`` [m] and speed ``v`` [m/s]. Its commanded acceleration ``a`` is clamped to
+``[a_min, a_max]``; rolling friction ``nu * g`` opposes the motion; the speed is clamped to
+``[0, v_max]``. One step of length ``dt``::
+
+    v' = clamp(v + (clamp(a, a_min, a_max) - nu * g) * dt, 0, v_max)
+    x' = x + dt * (v + v') / 2
+
+Because the speed never goes negative, "friction opposes the motion" is exactly "subtract
+``nu g`` then clamp at 0": a stopped car stays stopped unless it pushes harder than ``nu g``.
+The position update is the trapezoid rule, exact for a constant acceleration whenever no speed
+bound is reached inside the step (when one is, it averages the two end speeds).
+
+Two facts of this discrete model carry the certification of the platoon plugins:
+
+* the speeds reachable in one step form the interval ``[lo(v), hi(v)]`` with
+  ``lo(v) = max(0, v - beta)``, ``hi(v) = min(v_max, v + alpha)``, ``alpha = (a_max - nu g) dt``,
+  ``beta = (nu g - a_min) dt`` (every value in between is reached by some ``a``);
+* ``x'`` is a function of ``(x, v, v')``, increasing in each: choosing the next speed is the same
+  as choosing the action, and a car that is faster at every sample is further ahead at every sample.
+
+The clamps are hard in the forward pass (so simulation and certification agree exactly) and
+"leaky" in the backward pass: outside the box the gradient is multiplied by ``leak`` instead of
+being cut to zero (``leak = 1``: straight-through; ``leak = 0``: the hard clamp's gradient). A
+hard clamp would give a stopped car, or one at top speed, no gradient at all with respect to
+its own action, so a defender stuck at standstill could never learn to pull away.
+
+Example:
+    >>> import torch
+    >>> car = CarModel()
+    >>> x, v = car.advance(torch.tensor([0.0]), torch.tensor([10.0]), torch.tensor([0.0981]), 0.05)
+    >>> round(float(v), 6), round(float(x), 6)
+    (10.0, 0.5)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+__all__ = [
+    "CarModel", "follower_can_keep_gap", "lag_follower_gap_range", "leaky_clamp", "run_accelerations",
+]
+
+
+def leaky_clamp(x: torch.Tensor, low: float, high: float, leak: float = 1.0) -> torch.Tensor:
+    """``clamp(x, low, high)`` in value; gradient 1 inside, ``leak`` outside the bounds.
+
+    Args:
+        x: any tensor.
+        low, high: the bounds (``low <= high``).
+        leak: gradient factor where ``x`` is clamped (1: straight-through, 0: hard clamp).
+
+    Returns:
+        a tensor of ``x``'s shape, dtype and device.
+
+    Example:
+        >>> x = torch.tensor([-1.0, 0.5, 2.0], requires_grad=True)
+        >>> y = leaky_clamp(x, 0.0, 1.0, leak=0.5)
+        >>> y.sum().backward()
+        >>> y.tolist(), x.grad.tolist()
+        ([0.0, 0.5, 1.0], [0.5, 1.0, 0.5])
+    """
+    hard = x.clamp(low, high)
+    if leak == 0.0:
+        return hard
+    inside = (x >= low) & (x <= high)
+    # Outside the box: the value is the clamped one, the gradient is leak * dx.
+    return torch.where(inside, x, hard.detach() + leak * (x - x.detach()))
+
+
+@dataclass(frozen=True)
+class CarModel:
+    """Limits and friction of one car (the paper's platoon: ``[-5, 5]`` m/s^2, ``[0, 37]`` m/s).
+
+    Attributes:
+        a_min, a_max: bounds of the commanded acceleration [m/s^2].
+        v_max: top speed [m/s] (the bottom speed is 0: cars do not reverse).
+        nu: rolling-friction coefficient (dimensionless), ``g``: gravity [m/s^2].
+        leak: gradient factor of the clamps outside their bounds (see :func:`leaky_clamp`).
+    """
+
+    a_min: float = -5.0
+    a_max: float = 5.0
+    v_max: float = 37.0
+    nu: float = 0.01
+    g: float = 9.81
+    leak: float = 1.0
+
+    @property
+    def friction(self) -> float:
+        """The friction deceleration ``nu * g`` [m/s^2]."""
+        return self.nu * self.g
+
+    def rate_limits(self, dt: float) -> tuple[float, float]:
+        """``(alpha, beta)``: the most a speed can rise / fall in one step of ``dt`` [m/s]."""
+        return (self.a_max - self.friction) * dt, (self.friction - self.a_min) * dt
+
+    def advance(
+        self, x: torch.Tensor, v: torch.Tensor, a: torch.Tensor, dt: float
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One step: ``(x', v')`` from positions ``x``, speeds ``v`` and accelerations ``a``.
+
+        Args:
+            x, v, a: tensors of one shape ``[...]`` (``a`` is clamped into ``[a_min, a_max]``).
+            dt: step length [s].
+
+        Returns:
+            ``(x', v')`` of the same shape; differentiable in all three inputs.
+        """
+        a = leaky_clamp(a, self.a_min, self.a_max, self.leak)
+        v_next = leaky_clamp(v + (a - self.friction) * dt, 0.0, self.v_max, self.leak)
+        return x + dt * (v + v_next) / 2, v_next
+
+    def action_for_speed(self, v: torch.Tensor, target: torch.Tensor, dt: float) -> torch.Tensor:
+        """The acceleration that brings speed ``v`` as close to ``target`` as one step allows.
+
+        Inverting the step: ``a = (target - v) / dt + nu g``, clamped into the action box; for a
+        target in ``[lo(v), hi(v)]`` the next speed is ``target`` (up to round-off).
+        """
+        a = (target - v) / dt + self.friction
+        return a.clamp(self.a_min, self.a_max)
+
+
+# --- reachability of a follower behind a leader (NumPy, float64) ------------------------------
+#
+# The certification of the platoon plugins works on the exact discrete model above, in float64,
+# with the next speed as each car's decision variable (see the module docstring).
+
+
+def run_accelerations(
+    x0: np.ndarray, v0: np.ndarray, accel: np.ndarray, car: CarModel, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and speeds ``[N, K + 1]`` of cars driven open loop by ``accel [N, K]`` (or ``[K]``).
+
+    The same arithmetic as :meth:`CarModel.advance` (without gradients), in NumPy.
+
+    Example:
+        >>> x, v = run_accelerations(np.zeros(1), np.full(1, 10.0), np.full(2, 5.0), CarModel(), 0.1)
+        >>> np.round(v, 4).tolist()
+        [[10.0, 10.4902, 10.9804]]
+    """
+    x0, v0 = np.asarray(x0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
+    accel = np.broadcast_to(np.asarray(accel, dtype=np.float64), (x0.shape[0], np.shape(accel)[-1]))
+    xs, vs = [x0], [v0]
+    x, v = x0, v0
+    for k in range(accel.shape[1]):
+        a = np.clip(accel[:, k], car.a_min, car.a_max)
+        v_next = np.clip(v + (a - car.friction) * dt, 0.0, car.v_max)
+        x, v = x + dt * (v + v_next) / 2, v_next
+        xs.append(x)
+        vs.append(v)
+    return np.stack(xs, axis=1), np.stack(vs, axis=1)
+
+
+def lag_follower_gap_range(
+    x_l: np.ndarray,
+    v_l: np.ndarray,
+    x_f0: np.ndarray,
+    v_f0: np.ndarray,
+    prefix_accel: np.ndarray,
+    prefix_steps: np.ndarray,
+    offset: np.ndarray,
+    car: CarModel,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest gap ``[N, M]`` of the lag-matching follower behind a given leader.
+
+    The follower drives open loop at ``prefix_accel[m]`` for ``prefix_steps[m]`` steps, then
+    matches the leader's current speed plus ``offset[m]`` as closely as one step allows:
+    ``v_f[k+1] = clip(clip(v_l[k] + offset, 0, v_max), lo(v_f[k]), hi(v_f[k]))``. Each of the
+    ``M`` strategies is run against each of the ``N`` leader trajectories ``x_l, v_l [N, K + 1]``;
+    the gap is taken over samples ``0..K``.
+
+    Returns:
+        ``(gap_min, gap_max)``, each ``[N, M]``.
+    """
+    alpha, beta = car.rate_limits(dt)
+    u = np.clip(np.asarray(prefix_accel, dtype=np.float64), car.a_min, car.a_max)[None, :]
+    n = np.asarray(prefix_steps)[None, :]
+    theta = np.asarray(offset, dtype=np.float64)[None, :]
+    x_f = np.repeat(np.asarray(x_f0, dtype=np.float64)[:, None], u.shape[1], axis=1)
+    v_f = np.repeat(np.asarray(v_f0, dtype=np.float64)[:, None], u.shape[1], axis=1)
+    gap = x_l[:, :1] - x_f
+    lo_gap, hi_gap = gap.copy(), gap.copy()
+    for k in range(x_l.shape[1] - 1):
+        open_loop = np.clip(v_f + (u - car.friction) * dt, 0.0, car.v_max)
+        target = np.clip(v_l[:, k : k + 1] + theta, 0.0, car.v_max)
+        matching = np.clip(target, np.maximum(0.0, v_f - beta),
+                           np.minimum(car.v_max, v_f + alpha))
+        v_next = np.where(k < n, open_loop, matching)
+        x_f, v_f = x_f + dt * (v_f + v_next) / 2, v_next
+        gap = x_l[:, k + 1 : k + 2] - x_f
+        np.minimum(lo_gap, gap, out=lo_gap)
+        np.maximum(hi_gap, gap, out=hi_gap)
+    return lo_gap, hi_gap
+
+
+def follower_can_keep_gap(
+    x_l: np.ndarray, x_f0: float, v_f0: float, car: CarModel, dt: float,
+    gap_min: float, gap_max: float, tol: float = 0.0,
+) -> bool:
+    """Whether some follower keeps ``gap_min - tol <= x_l[k] - x_f[k] <= gap_max + tol`` at every sample.
+
+    Exact for the discrete model (up to float round-off, which ``tol`` absorbs): the set of
+    follower states ``(x_f, v_f)`` consistent with the constraints so far is a convex polygon,
+    propagated step by step. One step maps a state ``(x, v)`` onto the segment
+    ``{(x + dt (v + w) / 2, w) : lo(v) <= w <= hi(v)}``; ``lo`` is convex and ``hi`` concave and
+    piecewise linear in ``v``, so the image of a convex polygon is the convex hull of the images
+    of its vertices and of its crossings of the kinks ``v = beta`` and ``v = v_max - alpha``.
+    The polygon is then clipped to the strip allowed at the next sample.
+
+    Args:
+        x_l: the leader's positions ``[K + 1]`` (a fixed leader behaviour).
+        x_f0, v_f0: the follower's initial position and speed.
+        car: the follower's limits; dt: step length [s].
+        gap_min, gap_max: the allowed gap; tol: slack added on both sides (>= 0).
+
+    Returns:
+        ``False`` iff every follower leaves the (slackened) band at some sample ``0..K``.
+    """
+    alpha, beta = car.rate_limits(dt)
+    kinks = (beta, car.v_max - alpha)
+    lo_x, hi_x = x_l[0] - gap_max - tol, x_l[0] - gap_min + tol
+    if not lo_x <= x_f0 <= hi_x:
+        return False
+    poly = [(float(x_f0), float(v_f0))]
+    for k in range(1, len(x_l)):
+        image = []
+        for x, v in _with_crossings(poly, kinks):
+            lo, hi = max(0.0, v - beta), min(car.v_max, v + alpha)
+            image.append((x + dt * (v + lo) / 2, lo))
+            image.append((x + dt * (v + hi) / 2, hi))
+        poly = _convex_hull(image)
+        poly = _clip_x(poly, float(x_l[k]) - gap_max - tol, float(x_l[k]) - gap_min + tol)
+        if not poly:
+            return False
+    return True
+
+
+def _with_crossings(poly: list[tuple[float, float]], levels: tuple[float, ...]) -> list:
+    """The vertices of ``poly`` plus the points where its edges cross ``v = level``."""
+    points = list(poly)
+    m = len(poly)
+    if m < 2:
+        return points
+    for i in range(m):
+        (x0, v0), (x1, v1) = poly[i], poly[(i + 1) % m]
+        for c in levels:
+            if (v0 - c) * (v1 - c) < 0:
+                s = (c - v0) / (v1 - v0)
+                points.append((x0 + s * (x1 - x0), c))
+    return points
+
+
+def _convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Andrew's monotone chain, counter-clockwise; collinear points dropped."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def turn(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and turn(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and turn(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def _clip_x(poly: list[tuple[float, float]], lo: float, hi: float) -> list[tuple[float, float]]:
+    """``poly`` intersected with the strip ``lo <= x <= hi`` (Sutherland-Hodgman, twice)."""
+    for sign, bound in ((1.0, lo), (-1.0, hi)):
+        out = []
+        m = len(poly)
+        for i in range(m):
+            p, q = poly[i], poly[(i + 1) % m]
+            fp, fq = sign * (p[0] - bound), sign * (q[0] - bound)
+            if fp >= 0:
+                out.append(p)
+            if fp * fq < 0:
+                s = fp / (fp - fq)
+                out.append((p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])))
+        poly = out
+        if not poly:
+            return []
+    return poly

@@ -1,0 +1,74 @@
+"""The conformance checker: the toy and every registered plugin pass; broken plugins fail."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+import torch
+
+from adversarial.checks import check_system
+from adversarial.errors import SystemCheckError
+from adversarial.registry import list_plugins, make_system
+from adversarial.system import ActionSpace
+from tests.adversarial.toy import Constant, DoubleIntegrator
+
+
+def _installed_plugins():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return list_plugins()
+
+
+def test_toy_conforms(toy):
+    check_system(toy)
+
+
+@pytest.mark.parametrize("name", sorted(_installed_plugins()) or ["<none installed>"])
+def test_every_registered_plugin_conforms(name):
+    plugins = _installed_plugins()
+    if name not in plugins:
+        pytest.skip("no plugin installed (pip install -e .)")
+    check_system(make_system(plugins[name]))
+
+
+class _OutOfBox(DoubleIntegrator):
+    def scripted_environments(self):
+        return {"too_strong": Constant(2.0)}
+
+
+class _WrongShape(DoubleIntegrator):
+    def step(self, state, u_a, u_e, t):
+        return super().step(state, u_a, u_e, t)[:, :1]
+
+
+class _Unseeded(DoubleIntegrator):
+    def sample_initial(self, n, generator, split="train", dtype=torch.float32):
+        return torch.rand((n, 2), dtype=dtype)
+
+
+class _MissingSignal(DoubleIntegrator):
+    def signal_values(self, trajectory):
+        return {"x": trajectory[..., 0]}
+
+
+class _NoBaseline(DoubleIntegrator):
+    def baselines(self):
+        return {}
+
+
+class _BadBox(DoubleIntegrator):
+    defender_action = ActionSpace(("a", "b"), (-1.0, -1.0), (1.0, 1.0))
+
+
+@pytest.mark.parametrize("cls, match", [
+    (_OutOfBox, r"'too_strong' leaves its action box"),
+    (_WrongShape, r"step has shape \[8, 1\], expected \[8, 2\]"),
+    (_Unseeded, r"differs for the same generator seed"),
+    (_MissingSignal, r"signal_values lacks \['v'\]"),
+    (_NoBaseline, r"at least one classical controller"),
+    (_BadBox, r"baseline 'pd' action at step 0 has shape \[8, 1\], expected \[8, 2\]"),
+])
+def test_breaches_are_reported(cls, match):
+    with pytest.raises(SystemCheckError, match=match):
+        check_system(cls())

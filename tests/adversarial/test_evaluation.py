@@ -1,0 +1,91 @@
+"""Evaluation rows, test sets, certification, falsification, the population's worst member."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
+from adversarial.training import Trainer
+
+ROW_KEYS = {"controller", "environment", "test_set", "requirement", "satisfied_fraction",
+            "robustness_mean", "robustness_min"}
+
+
+@pytest.fixture
+def evaluation(toy, toy_spec, fast_config):
+    trainer = Trainer(toy, toy_spec, fast_config("attackers=2"))
+    trainer.train()
+    return evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config), trainer
+
+
+def test_rows_cover_every_pair_set_and_requirement(evaluation, toy):
+    ev, trainer = evaluation
+    controllers = [DEFENDER, *toy.baselines()]
+    environments = [ATTACKER, *toy.scripted_environments()]
+    assert ev.controllers == controllers and ev.environments == environments
+    sets = {"all"} | {s for s, n in (("viable", ev.certification["viable"]),
+                                     ("lost", ev.certification["lost"])) if n}
+    assert sets == {"all", "viable", "lost"}  # the toy's test split has both kinds
+    keys = {(r["controller"], r["environment"], r["test_set"], r["requirement"]) for r in ev.rows}
+    assert keys == {(c, e, s, q) for c in controllers for e in environments for s in sets
+                    for q in ("position", "speed")}
+    for r in ev.rows:
+        assert set(r) == ROW_KEYS
+        assert 0 <= r["satisfied_fraction"] <= 1 and r["robustness_min"] <= r["robustness_mean"]
+    assert sum(ev.certification.values()) == trainer.config.n_test
+
+
+def test_rows_agree_with_per_state_robustness(evaluation):
+    ev, _ = evaluation
+    pair = ev.pairs[DEFENDER, "push"]
+    row = next(r for r in ev.rows if (r["controller"], r["environment"], r["test_set"],
+                                      r["requirement"]) == (DEFENDER, "push", "viable", "position"))
+    rho = pair.robustness["position"][ev.codes == 1]
+    assert row["satisfied_fraction"] == pytest.approx((rho > 0).mean())
+    assert row["robustness_min"] == pytest.approx(rho.min())
+
+
+def test_robustness_is_G_over_the_whole_trajectory(evaluation, toy):
+    ev, _ = evaluation
+    run = ev.pairs["pd", ATTACKER].rollout
+    x = run.states[..., 0].numpy()
+    # G(G[0,0.2](|x| <= 1)) at 0 is the minimum over the trajectory of 1 - |x|.
+    np.testing.assert_allclose(ev.pairs["pd", ATTACKER].robustness["position"],
+                               (1 - np.abs(x)).min(axis=1), rtol=1e-12)
+
+
+def test_lost_states_are_falsified_and_reported(evaluation):
+    ev, _ = evaluation
+    # A toy state is lost when it starts outside |x| <= 1: every environment falsifies it.
+    for f in ev.falsification:
+        assert f["lost_states"] == ev.certification["lost"] and f["falsified_fraction"] == 1.0
+
+
+def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config):
+    # Without noise a member acts alike alone and in the population, so they can be compared.
+    trainer = Trainer(toy, toy_spec, fast_config("attackers=3", "noise_dim=0"))
+    trainer.train()
+    ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    worst = ev.pairs[DEFENDER, ATTACKER].combined
+    hits = 0
+    for k in range(3):
+        single = copy.deepcopy(trainer.attacker)
+        single.members = 1
+        for w, b in zip(single.net.weights, single.net.biases):
+            w.data, b.data = w.data[k:k + 1], b.data[k:k + 1]
+        member = evaluate(toy, toy_spec, trainer.defender, single, trainer.config)
+        assert (worst <= member.pairs[DEFENDER, ATTACKER].combined + 1e-12).all()
+        hits += (worst == member.pairs[DEFENDER, ATTACKER].combined).sum()
+    assert hits >= len(worst)  # every state's worst is some member's score
+
+
+def test_scenarios_are_the_most_violating(evaluation):
+    ev, trainer = evaluation
+    for ctrl in ev.controllers:
+        mine = [s for s in ev.scenarios if s["controller"] == ctrl]
+        assert [s["rank"] for s in mine] == [1, 2]
+        combined = ev.pairs[ctrl, ATTACKER].combined
+        assert mine[0]["robustness"] == pytest.approx(combined.min())
