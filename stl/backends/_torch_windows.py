@@ -1,0 +1,391 @@
+"""Windowed reductions for the torch backend: window geometry and one log-depth engine.
+
+Every temporal operator reduces an *associative* (not necessarily commutative) monoid over a
+window of samples ``[lo_i, hi_i]``: exact min with an even split of the gradient on ties, log-sum-exp,
+softmax-weighted mean, composition of clamp maps (exact until) and log-semiring 2x2 matrix products
+(smooth until). :func:`reduce_window` evaluates any of them with a doubling table: level ``k`` holds the
+reduction of every block of ``2**k`` samples, and a window of ``L`` samples is the ordered combination
+of the disjoint blocks given by the binary digits of ``L``. Time and memory are
+``O(B * T * log(window))``, never ``O(T**2)``, and every step is a tensor op (no host-device sync).
+
+Window bounds come from :func:`stl.backends._windows.window_bounds` (shared with the NumPy backend);
+they are host-side integer arrays. When they are the same offsets for every sample (uniform time),
+the engine uses plain slices; otherwise it gathers with index tensors built once per window.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from stl.backends._windows import window_bounds as _shared_window_bounds
+
+Elem = tuple[Tensor, ...]
+Combine = Callable[[Elem, Elem], Elem]
+
+
+
+def window_bounds(time: np.ndarray, a: float, b: float, past: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive index bounds ``(lo, hi)`` of each sample's window (``lo > hi``: empty).
+
+    The one definition shared with the NumPy backend (:mod:`stl.backends._windows`).
+    """
+    lo, hi = _shared_window_bounds(time, a, b, past)
+    return np.asarray(lo, dtype=np.int64), np.asarray(hi, dtype=np.int64)
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Window:
+    """The windows of a trace of ``T`` samples.
+
+    Either uniform (``offsets = (s, e)``: window ``i`` is ``[i+s, i+e]`` clipped to the trace) or
+    explicit (``lo``, ``length`` per sample). ``length`` is always the number of samples in each
+    window (0 for an empty one), host-side.
+    """
+
+    T: int
+    lo: np.ndarray
+    length: np.ndarray
+    offsets: tuple[int, int] | None
+
+    @classmethod
+    def from_bounds(cls, lo: np.ndarray, hi: np.ndarray) -> Window:
+        T = len(lo)
+        lo = np.clip(lo, 0, T)
+        hi = np.clip(hi, -1, T - 1)
+        length = np.maximum(hi - lo + 1, 0)
+        lo = np.where(length > 0, lo, 0)
+        return cls(T, lo, length, _uniform_offsets(lo, hi, length))
+
+    def flipped(self) -> Window:
+        """The same windows seen on the time-reversed trace (past windows become future ones)."""
+        hi = self.lo + self.length - 1
+        lo_r = (self.T - 1 - hi)[::-1]
+        hi_r = (self.T - 1 - self.lo)[::-1]
+        return Window.from_bounds(np.ascontiguousarray(lo_r), np.ascontiguousarray(hi_r))
+
+    def shifted_prefix(self) -> Window:
+        """Windows ``[i, lo_i - 1]`` (samples from ``i`` up to the start of window ``i``)."""
+        i = np.arange(self.T)
+        start = np.where(self.length > 0, self.lo, self.T)
+        return Window.from_bounds(i, start - 1)
+
+    @property
+    def max_length(self) -> int:
+        return int(self.length.max()) if self.T else 0
+
+    def counts(self, like: Tensor) -> Tensor:
+        """Number of samples per window as a ``[T]`` tensor of ``like``'s dtype and device."""
+        if self.offsets is not None:  # computed on the device: no host-to-device copy
+            s, e = self.offsets
+            i = torch.arange(self.T, device=like.device, dtype=like.dtype)
+            n = torch.clamp(i + e, max=self.T - 1) - torch.clamp(i + s, min=0) + 1
+            return torch.clamp(n, min=0)
+        return torch.as_tensor(self.length, dtype=like.dtype).to(like.device)
+
+
+def _uniform_offsets(lo: np.ndarray, hi: np.ndarray, length: np.ndarray) -> tuple[int, int] | None:
+    T = len(lo)
+    nonempty = length > 0
+    if not nonempty.any():
+        return (T, T)  # every window is empty
+    i = np.arange(T)
+    inner_lo = nonempty & (lo > 0)
+    s = int((lo - i)[inner_lo][0]) if inner_lo.any() else -(T - 1)
+    inner_hi = nonempty & (hi < T - 1)
+    e = int((hi - i)[inner_hi][0]) if inner_hi.any() else T - 1
+    exp_lo = np.clip(i + s, 0, None)
+    exp_hi = np.clip(i + e, None, T - 1)
+    exp_len = np.maximum(exp_hi - exp_lo + 1, 0)
+    if np.array_equal(exp_len, length) and np.array_equal(exp_lo[nonempty], lo[nonempty]):
+        return (s, e)
+    return None
+
+
+@functools.lru_cache(maxsize=512)
+def _uniform_window(T: int, dt: float, a: float, b: float, past: bool) -> Window:
+    time = np.arange(T, dtype=np.float64) * dt
+    return Window.from_bounds(*window_bounds(time, a, b, past))
+
+
+# Window geometry is host-side NumPy: torch.compile runs it eagerly (a graph break) instead of
+# tracing it.
+@torch.compiler.disable
+def uniform_window(T: int, dt: float, a: float, b: float, past: bool) -> Window:
+    """The (cached) windows of a uniformly sampled trace of ``T`` samples with period ``dt``."""
+    return _uniform_window(T, dt, a, b, past)
+
+
+@torch.compiler.disable
+def time_window(time: np.ndarray, a: float, b: float, past: bool) -> Window:
+    """The windows of a trace sampled at ``time`` (host-side float64 array)."""
+    return Window.from_bounds(*window_bounds(time, a, b, past))
+
+
+# ---------------------------------------------------------------------------------------------
+# Engine
+# ---------------------------------------------------------------------------------------------
+
+
+def _slice(elem: Elem, start: int, stop: int) -> Elem:
+    return tuple(t[..., start:stop] for t in elem)
+
+
+def _full(like: Tensor, values: Sequence[float], n: int) -> Elem:
+    shape = (*like.shape[:-1], n)
+    return tuple(like.new_full(shape, v) for v in values)
+
+
+def reduce_window(elem: Elem, combine: Combine, identity: Sequence[float], win: Window) -> Elem:
+    """Reduce ``elem`` (a tuple of ``[..., T]`` tensors) over every window of ``win``, in order.
+
+    Args:
+        elem: the monoid element of every sample, each tensor of shape ``[..., T]``.
+        combine: the associative operation, ``combine(earlier, later)``.
+        identity: the identity element, one float per tensor of ``elem``.
+        win: the windows.
+
+    Returns:
+        the reduction over each window, tensors of shape ``[..., T]`` (the identity for an empty
+        window).
+    """
+    T = win.T
+    like = elem[0]
+    if win.offsets is not None:
+        return _reduce_uniform(elem, combine, identity, win.offsets, T)
+    levels = _levels(elem, combine, win.max_length)
+    acc = _full(like, identity, T)
+    pos = win.lo.copy()
+    for k in range(len(levels) - 1, -1, -1):
+        take = (win.length >> k) & 1 == 1
+        if not take.any():
+            continue
+        size = levels[k][0].shape[-1]
+        idx = torch.as_tensor(np.clip(np.where(take, pos, 0), 0, size - 1)).to(like.device)
+        blk = tuple(t.index_select(-1, idx) for t in levels[k])
+        new = combine(acc, blk)
+        if take.all():
+            acc = new
+        else:
+            mask = torch.as_tensor(take).to(like.device)
+            acc = tuple(torch.where(mask, n, o) for n, o in zip(new, acc))
+        pos = pos + (take.astype(np.int64) << k)
+    return acc
+
+
+def _levels(elem: Elem, combine: Combine, length: int) -> list[Elem]:
+    levels = [elem]
+    k = 0
+    while (2 << k) <= length:
+        prev = levels[-1]
+        h = 1 << k
+        levels.append(combine(_slice(prev, 0, prev[0].shape[-1] - h), _slice(prev, h, None)))
+        k += 1
+    return levels
+
+
+def _reduce_uniform(
+    elem: Elem, combine: Combine, identity: Sequence[float], offsets: tuple[int, int], T: int
+) -> Elem:
+    s, e = offsets
+    s, e = max(s, -(T - 1)), min(e, T - 1)
+    like = elem[0]
+    if s > e or s > T - 1 or e < -(T - 1):
+        return _full(like, identity, T)
+    length = e - s + 1
+    pad_l, pad_r = max(0, -s), max(0, e)
+    # Trim the samples no window reaches, then pad with the identity so every window is in range.
+    first, last = max(0, s), min(T - 1, T - 1 + e)
+    parts = []
+    if pad_l:
+        parts.append(_full(like, identity, pad_l))
+    parts.append(_slice(elem, first, last + 1))
+    if pad_r:
+        parts.append(_full(like, identity, pad_r))
+    x = parts[0] if len(parts) == 1 else tuple(torch.cat(ts, -1) for ts in zip(*parts))
+    levels = _levels(x, combine, length)
+    acc: Elem | None = None
+    off = s + pad_l - first  # position of window 0's first sample in x
+    for k in range(len(levels) - 1, -1, -1):
+        if (length >> k) & 1:
+            blk = _slice(levels[k], off, off + T)
+            acc = blk if acc is None else combine(acc, blk)
+            off += 1 << k
+    assert acc is not None
+    return acc
+
+
+# ---------------------------------------------------------------------------------------------
+# Monoids
+# ---------------------------------------------------------------------------------------------
+
+_INF = math.inf
+
+# Windows of at most this many samples (uniform time; _GRAD: when differentiating) are reduced
+# with ``unfold`` + ``amin``,
+# in chunks of at most _CHUNK elements so that the backward's tie masks stay small.
+_UNFOLD_MAX = 128
+_UNFOLD_MAX_GRAD = 16
+_CHUNK = 1 << 24
+
+
+def big(dtype: torch.dtype) -> float:
+    """A finite stand-in for infinity: sums of a few of them still do not overflow."""
+    return torch.finfo(dtype).max / 8
+
+
+def restore_inf(r: Tensor, b: float) -> Tensor:
+    """Map values beyond ``+-b/2`` (sums of the stand-in) back to ``+-inf``."""
+    return torch.where(r > b / 2, _INF, torch.where(r < -b / 2, -_INF, r))
+
+
+def logaddexp(a: Tensor, b: Tensor) -> Tensor:
+    """``log(exp(a) + exp(b))`` with exact infinities and no NaN in value or gradient."""
+    m = big(a.dtype)
+    return restore_inf(torch.logaddexp(a.clamp(-m, m), b.clamp(-m, m)), m)
+
+
+def exact_min_combine(x: Elem, y: Elem) -> Elem:
+    """Min with a tie count, so that the gradient is split evenly among all tied samples."""
+    v1, c1 = x
+    v2, c2 = y
+    lt, gt = v1 < v2, v1 > v2
+    w2 = c2 / (c1 + c2)
+    # On a tie v1 + w2 * (v2 - v1) equals v1 exactly but sends the weights c1:c2 to the two blocks.
+    tie = torch.where(torch.isfinite(v1), v1 + w2 * (v2 - v1), v1)
+    v = torch.where(lt, v1, torch.where(gt, v2, tie))
+    c = torch.where(lt, c1, torch.where(gt, c2, c1 + c2))
+    return v, c
+
+
+def _unfold_min(x: Tensor, s: int, e: int) -> Tensor:
+    T = x.shape[-1]
+    s, e = max(s, -(T - 1)), min(e, T - 1)
+    length = e - s + 1
+    pad_l, pad_r = max(0, -s), max(0, e)
+    first, last = max(0, s), min(T - 1, T - 1 + e)
+    xp = torch.nn.functional.pad(x[..., first : last + 1], (pad_l, pad_r), value=_INF)
+    off = s + pad_l - first
+    rows = max(1, math.prod(x.shape[:-1]))
+    chunk = max(1, _CHUNK // (rows * length))
+    out = [
+        xp[..., off + c : off + min(c + chunk, T) + length - 1].unfold(-1, length, 1).amin(-1)
+        for c in range(0, T, chunk)
+    ]
+    return out[0] if len(out) == 1 else torch.cat(out, -1)
+
+
+def exact_window_min(x: Tensor, win: Window) -> Tensor:
+    """Exact windowed min (+inf on an empty window); ties share the gradient evenly."""
+    if win.offsets is not None:
+        s, e = win.offsets
+        if s <= e and s <= win.T - 1 and e >= -(win.T - 1):
+            width = min(e, win.T - 1) - max(s, -(win.T - 1)) + 1
+            # unfold + amin is the fastest forward, but its backward (tie masks of B*T*width
+            # elements) is slower than the doubling table's except for narrow windows.
+            differentiable = x.requires_grad and torch.is_grad_enabled()
+            if width <= (_UNFOLD_MAX_GRAD if differentiable else _UNFOLD_MAX):
+                return _unfold_min(x, s, e)  # amin splits the gradient evenly on ties
+    count = torch.ones_like(x).detach()
+    return reduce_window((x, count), exact_min_combine, (_INF, 1.0), win)[0]
+
+
+def window_lse(x: Tensor, win: Window) -> Tensor:
+    """``log(sum(exp(x)))`` over each window (-inf on an empty window)."""
+    m = big(x.dtype)
+    r = reduce_window(
+        (x.clamp(-m, m),), lambda p, q: (torch.logaddexp(p[0], q[0]),), (-m,), win
+    )[0]
+    return restore_inf(r, m)
+
+
+def softmean_combine(x: Elem, y: Elem) -> Elem:
+    """Streaming softmax-weighted mean: ``(log of the total weight, weighted mean)``."""
+    l1, m1 = x
+    l2, m2 = y
+    lz = torch.logaddexp(l1, l2)
+    return lz, torch.exp(l1 - lz) * m1 + torch.exp(l2 - lz) * m2
+
+
+def softmean_elem(x: Tensor, logits: Tensor) -> Elem:
+    """Element of :func:`softmean_combine`; non-finite ``x`` get zero weight (callers fix them)."""
+    finite = torch.isfinite(x)
+    m = big(x.dtype)
+    return (
+        torch.where(finite, logits.clamp(-m, m), -m),
+        torch.where(finite, x, torch.zeros_like(x)),
+    )
+
+
+def window_softmean(x: Tensor, logits: Tensor, win: Window) -> Tensor:
+    m = big(x.dtype)
+    return reduce_window(softmean_elem(x, logits), softmean_combine, (-m, 0.0), win)[1]
+
+
+def clamp_combine(f: Elem, g: Elem) -> Elem:
+    """Composition ``f o g`` of clamp maps ``x -> min(a, max(b, x))``."""
+    a1, b1 = f
+    a2, b2 = g
+    return torch.minimum(a1, torch.maximum(b1, a2)), torch.maximum(b1, b2)
+
+
+def exact_until_core(phi: Tensor, psi: Tensor, win: Window) -> Tensor:
+    """``max_{j in W_i} min(psi_j, min_{k in [lo_i, j]} phi_k)`` for each window ``W_i``, exactly."""
+    a, b = reduce_window((phi, psi), clamp_combine, (_INF, -_INF), win)
+    return torch.minimum(a, b)
+
+
+def _mobius_combine(floor: float) -> Combine:
+    def combine(f: Elem, g: Elem) -> Elem:
+        """2x2 matrix product in the log semiring, renormalised (the maps are projective)."""
+        f00, f01, f10, f11 = f
+        g00, g01, g10, g11 = g
+        c00 = torch.logaddexp(f00 + g00, f01 + g10)
+        c01 = torch.logaddexp(f00 + g01, f01 + g11)
+        c10 = torch.logaddexp(f10 + g00, f11 + g10)
+        c11 = torch.logaddexp(f10 + g01, f11 + g11)
+        shift = torch.maximum(torch.maximum(c00, c01), torch.maximum(c10, c11)).detach()
+        # Entries that fall below the floor are exp(-huge) = 0 for every purpose.
+        return tuple((c - shift).clamp(min=floor) for c in (c00, c01, c10, c11))
+
+    return combine
+
+
+def smooth_until_core(phi: Tensor, psi: Tensor, win: Window, temperature: float) -> Tensor:
+    """The log-sum-exp analogue of :func:`exact_until_core`.
+
+    ``x -> smin(phi, smax(psi, x))`` with log-sum-exp soft min/max is a Moebius map of ``exp(T x)``,
+    so the recursion composes 2x2 matrices, here in the log semiring; its tropical limit is the
+    clamp-map composition of the exact core. Each log entry is within ``W log(3) / T`` of its
+    tropical value (at most ``3**W`` monomials), so the result is within ``W log(3) / T`` of the
+    exact core. Infinite operands are clamped to a large finite value here; callers restore the
+    exact infinities.
+    """
+    t = temperature
+    finite_abs = torch.where(torch.isfinite(phi), phi.abs(), torch.zeros_like(phi)).amax()
+    finite_abs = torch.maximum(
+        finite_abs, torch.where(torch.isfinite(psi), psi.abs(), torch.zeros_like(psi)).amax()
+    )
+    lim = (2.0 * finite_abs + 100.0 / t + 1.0).detach()
+    phi_c = torch.minimum(torch.maximum(phi, -lim), lim)
+    psi_c = torch.minimum(torch.maximum(psi, -lim), lim)
+    elem = (
+        torch.zeros_like(phi_c),
+        t * psi_c,
+        -t * phi_c,
+        torch.nn.functional.softplus(t * (psi_c - phi_c)),
+    )
+    floor = -big(phi.dtype)
+    _, m01, _, m11 = reduce_window(elem, _mobius_combine(floor), (0.0, floor, floor, 0.0), win)
+    return (m01 - m11) / t
