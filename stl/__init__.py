@@ -5,7 +5,7 @@ Example:
     >>> from stl import parse
     >>> phi = parse("G[0,2](d <= dmax & d >= dmin)", params={"dmax": 5, "dmin": 1})
     >>> phi.robustness({"d": np.array([2.0, 3.0, 4.0, 6.0])}, dt=1.0).tolist()
-    [1.0, 1.0, -1.0, -1.0]
+    [1.0, -1.0, -1.0, -1.0]
 """
 
 from stl.errors import SpecError, STLError, STLSyntaxError, TraceError, UnknownNameError
