@@ -123,27 +123,47 @@ def _load_spec(path: str | Path, system: Any) -> Any:
 
 
 def _print_table(report: dict[str, Any]) -> None:
-    header = ("controller", "environment", "test set", "requirement", "satisfied", "mean", "min")
-    rows = [(r["controller"], r["environment"], r["test_set"], r["requirement"],
-             f"{r['satisfied_fraction']:.3f}", _num(r["robustness_mean"]), _num(r["robustness_min"]))
-            for r in report["evaluation"]]
+    """One small table per (requirement, test set): controllers x environments -> satisfied share.
+
+    The full rows (mean and min robustness too) are in report.md and report.json; the terminal
+    gets the figure people look for first.
+    """
+    rows = report["evaluation"]
+    envs = list(dict.fromkeys(r["environment"] for r in rows))
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    cell = {(r["requirement"], r["test_set"], r["controller"], r["environment"]):
+            r["satisfied_fraction"] for r in rows}
+    groups = list(dict.fromkeys((r["requirement"], r["test_set"]) for r in rows))
+    counts = report.get("certification") or {}
     try:
         from rich.console import Console
         from rich.table import Table
-    except ImportError:  # plain aligned text
-        widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
-        for row in (header, *rows):
-            print("  ".join(str(x).ljust(w) for x, w in zip(row, widths)))
-        return
-    table = Table(title=f"evaluation of {report['plugin']} ({report['iterations']} iterations)")
-    for i, name in enumerate(header):
-        table.add_column(name, justify="right" if i >= 4 else "left")
-    for row in rows:
-        table.add_row(*row)
-    console = Console()
-    if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
-        console = Console(width=120)
-    console.print(table)
+    except ImportError:  # pragma: no cover - rich is part of the train extra
+        Console = Table = None  # noqa: N806
+    console = None
+    if Console is not None:
+        console = Console()
+        if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
+            console = Console(width=140)
+    for req, test_set in groups:
+        n = counts.get(test_set, counts.get("total")) if test_set != "all" else counts.get("total")
+        title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
+        body = [[c] + [_fraction(cell.get((req, test_set, c, e))) for e in envs] for c in ctrls]
+        if console is None:
+            print(title)
+            widths = [max(len(x) for x in col) for col in zip(["controller", *envs], *body)]
+            for row in (["controller", *envs], *body):
+                print("  ".join(x.rjust(w) if i else x.ljust(w)
+                                for i, (x, w) in enumerate(zip(row, widths))))
+            print()
+            continue
+        table = Table(title=title, title_justify="left")
+        table.add_column("controller")
+        for env in envs:
+            table.add_column(env, justify="right")
+        for row in body:
+            table.add_row(*row)
+        console.print(table)
     cert = report["certification"]
     print(f"certified test states: viable {cert['viable']}, lost {cert['lost']}, "
           f"undetermined {cert['undetermined']}")
@@ -151,6 +171,10 @@ def _print_table(report: dict[str, Any]) -> None:
         if f["environment"] == "attacker":
             print(f"attacker falsifies {f['controller']} on {f['falsified_fraction']:.1%} "
                   f"of {f['lost_states']} lost states")
+
+
+def _fraction(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f}"
 
 
 def _num(x: Any) -> str:
