@@ -77,10 +77,24 @@ class TrainConfig:
         attackers: size K of the attacker population, trained in parallel (vectorised).
         defender_target: ``"worst"`` trains the defender against the member with the lowest J
             per initial state, ``"all"`` against the mean over members.
+        attacker_bias_spread: initial output biases of the members spread evenly over
+            ``[-spread, +spread]`` (raw units before the tanh squash), so the population starts
+            from diverse behaviours across the action box (0: all start near the centre).
         attacker_restarts: number of evenly spaced moments at which the weakest attacker (the
             highest mean J) is re-initialised, optimiser state included.
         scripted_mix: fraction of each defender batch rolled out against scripted environments.
         scripted_envs: names of the scripted environments to mix in (empty: all of them).
+        scripted_worst: the defender's whole batch is also rolled out against every one of
+            ``scripted_envs``, and its objective per initial state is the minimum of J over the
+            attacker members and those environments (a worst case over known threats, so the
+            defender cannot overfit the co-trained attacker). Excludes ``scripted_mix``.
+
+    Evaluation:
+        eval_attacker_steps: before evaluation, a copy of the trained attacker is trained for
+            this many more Adam steps against each controller (the defender and every baseline,
+            frozen), at the final training horizon; each controller then faces its own adapted
+            attacker. Every controller meets an attacker that has studied it, so the comparison
+            with the baselines is fair and a falsification rate measures the attacker (0: off).
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -117,9 +131,12 @@ class TrainConfig:
     noise_dim: int | None = None
     attackers: int = 1
     defender_target: str = "worst"
+    attacker_bias_spread: float = 0.0
     attacker_restarts: int = 0
     scripted_mix: float = 0.0
     scripted_envs: tuple[str, ...] = field(default_factory=tuple)
+    scripted_worst: bool = False
+    eval_attacker_steps: int = 0
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -170,7 +187,7 @@ def _validate(cfg: TrainConfig) -> None:
     for key in ("H", "h", "H_test", "n_test", "iterations", "defender_steps",
                 "batch_size", "attackers", "checkpoint_every"):
         need(getattr(cfg, key) >= 1, key, "an integer >= 1")
-    for key in ("attacker_steps", "attacker_restarts", "n_scenarios"):
+    for key in ("attacker_steps", "attacker_restarts", "n_scenarios", "eval_attacker_steps"):
         need(getattr(cfg, key) >= 0, key, "an integer >= 0")
     need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
     need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
@@ -187,6 +204,8 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.noise_dim is None or cfg.noise_dim >= 0, "noise_dim", "None or an integer >= 0")
     need(cfg.defender_target in ("worst", "all"), "defender_target", "'worst' or 'all'")
     need(0 <= cfg.scripted_mix < 1, "scripted_mix", "a fraction in [0, 1)")
+    need(not (cfg.scripted_worst and cfg.scripted_mix), "scripted_worst",
+         "False when scripted_mix is set (choose one way of using scripted environments)")
     need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")
     need(cfg.threads is None or cfg.threads >= 1, "threads", "None or an integer >= 1")
     need(cfg.device == "cpu" or cfg.device.startswith("cuda"), "device", "'cpu' or 'cuda[:N]'")

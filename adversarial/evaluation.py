@@ -18,6 +18,11 @@ Test sets: ``"all"``; if :meth:`System.certify` certifies any state, also ``"via
 ``"lost"`` (each only when non-empty). On lost states the *falsification rate* of an environment
 against a controller is the share of them where some requirement is violated.
 
+With ``eval_attacker_steps > 0`` the attacker is first adapted to each controller (see
+:mod:`adversarial.adaptation`): the defender and every baseline each face a copy of the trained
+attacker that was trained further against them, so that a baseline is not scored against an
+attacker that never saw it.
+
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
 noise sequence.
 """
@@ -31,6 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from adversarial.adaptation import adapt_attacker
 from adversarial.config import TrainConfig
 from adversarial.objective import combine
 from adversarial.policies import (
@@ -172,6 +178,14 @@ def evaluate(
         ATTACKER: (AttackerEnvironment(_float64(attacker)), attacker.members)
     }
     environments.update({k: (v, 1) for k, v in system.scripted_environments().items()})
+    adapted: dict[str, Environment] = {}
+    if config.eval_attacker_steps > 0:
+        frozen = copy.deepcopy(defender).requires_grad_(False)
+        for cname, controller in controllers.items():
+            target = DefenderController(frozen) if cname == DEFENDER else controller
+            adapted[cname] = AttackerEnvironment(_float64(adapt_attacker(
+                system, spec, target, attacker, config, config.eval_attacker_steps,
+                seed=config.test_seed + 7)))
 
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
@@ -179,6 +193,8 @@ def evaluate(
     lost = codes == LOST
     for cname, controller in controllers.items():
         for ename, (environment, members) in environments.items():
+            if ename == ATTACKER:
+                environment = adapted.get(cname, environment)
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
                                       config.H_test, config.test_seed + 1, members)
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}

@@ -105,7 +105,7 @@ class _Squash(nn.Module):
         self.register_buffer("radius", (high - low) / 2, persistent=False)
 
     def forward(self, raw: torch.Tensor) -> torch.Tensor:
-        return self.centre + self.radius * torch.tanh((raw - self.centre) / self.radius)
+        return self.centre + self.radius * torch.tanh(raw)  # the formula of ActionSpace.squash
 
 
 class Defender(nn.Module):
@@ -125,9 +125,11 @@ class Defender(nn.Module):
         *,
         generator: torch.Generator | None = None,
         dtype: torch.dtype = torch.float32,
+        bias_spread: float = 0.0,
     ) -> None:
         super().__init__()
         self.system = system
+        self.bias_spread = bias_spread
         self.net = PopulationMLP(
             1, len(system.defender_obs), hidden, system.defender_action.dim,
             generator=_cpu_generator(generator), dtype=dtype,
@@ -143,6 +145,12 @@ class AttackerPopulation(nn.Module):
     """``K`` attackers ``A_k(theta_k, o_e, z) -> u_e``: ``[K*B, Oe]``, ``[K*B, Z]`` -> ``[K*B, E]``.
 
     Row block ``k`` (rows ``k*B .. (k+1)*B - 1``) is acted on by member ``k``.
+
+    ``bias_spread`` diversifies the population: member ``k``'s output bias starts at
+    ``bias_spread * (2k / (K-1) - 1)`` (raw units, before the tanh squash), so that the members
+    start from behaviours spread across the action box (e.g. K = 4, spread 2: from about -96%
+    to +96% of the box's half-width) instead of all near its centre. Gradient descent on J is
+    local; members started in different basins find attacks a centred start never reaches.
     """
 
     def __init__(
@@ -154,9 +162,11 @@ class AttackerPopulation(nn.Module):
         *,
         generator: torch.Generator | None = None,
         dtype: torch.dtype = torch.float32,
+        bias_spread: float = 0.0,
     ) -> None:
         super().__init__()
         self.system = system
+        self.bias_spread = bias_spread
         self.noise_dim = system.noise_dim if noise_dim is None else noise_dim
         self.members = members
         self.net = PopulationMLP(
@@ -164,10 +174,19 @@ class AttackerPopulation(nn.Module):
             generator=_cpu_generator(generator), dtype=dtype,
         )
         self.squash = _Squash(system.attacker_action, dtype)
+        self._spread(range(members))
 
     def reinitialise(self, members: Sequence[int], generator: torch.Generator | None) -> None:
         """Fresh weights for the given members (an attacker restart)."""
         self.net.reset_parameters(_cpu_generator(generator), members)
+        self._spread(members)
+
+    @torch.no_grad()
+    def _spread(self, members: Sequence[int]) -> None:
+        if self.bias_spread == 0 or self.members == 1:
+            return
+        for k in members:
+            self.net.biases[-1][k].fill_(self.bias_spread * (2 * k / (self.members - 1) - 1))
 
     def forward(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         k = self.members

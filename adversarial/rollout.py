@@ -24,12 +24,13 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
 from adversarial.system import Controller, Environment, System
 
-__all__ = ["Rollout", "rollout"]
+__all__ = ["Rollout", "StackedEnvironment", "rollout"]
 
 
 @dataclass(frozen=True)
@@ -92,3 +93,36 @@ def rollout(
         u_e=torch.stack(u_es, dim=1) if u_es else empty,
         time=time,
     )
+
+
+class StackedEnvironment(Environment):
+    """Several environments side by side, each acting on its own contiguous slice of the batch.
+
+    One rollout of ``sum(sizes)`` states then plays every environment at once: the defender and
+    the dynamics run once per step instead of once per environment, which is most of the cost of
+    small systems.
+
+    Args:
+        parts: ``(environment, rows)`` pairs, in batch order.
+
+    Usage: ``rollout(system, controller, StackedEnvironment([(attacker, B), (brake, B)]),
+    torch.cat([initial, initial]), H)`` plays ``initial`` against both environments at once.
+    """
+
+    def __init__(self, parts: list[tuple[Environment, int]]) -> None:
+        self.parts = parts
+        self.sizes = [n for _, n in parts]
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
+        chunks = torch.split(state, self.sizes)
+        return [env.reset(chunk, generator) for (env, _), chunk in zip(self.parts, chunks)]
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any
+            ) -> tuple[torch.Tensor, Any]:
+        actions, memories = [], []
+        for (env, _), s, o, m in zip(self.parts, torch.split(state, self.sizes),
+                                     torch.split(obs, self.sizes), memory):
+            u, m = env.act(s, o, step, m)
+            actions.append(u)
+            memories.append(m)
+        return torch.cat(actions), memories

@@ -91,14 +91,15 @@ class ActionSpace:
         )
 
     def squash(self, raw: torch.Tensor) -> torch.Tensor:
-        """Map unbounded ``raw [B, dim]`` into the box with a tanh: ``mid + half * tanh(raw/half)``.
+        """Map unbounded ``raw [B, dim]`` into the box: ``mid + half * tanh(raw)``.
 
-        The map is the identity near the box's centre (slope 1), so a network's output is in
-        physical units until it saturates, and never leaves the box.
+        A network's output of order one reaches the whole box (an output of +-2 is already 96%
+        of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
+        slope in physical units would ask it to grow its weights tenfold first.
         """
         low, high = self.bounds(raw)
         mid, half = (high + low) / 2, (high - low) / 2
-        return mid + half * torch.tanh((raw - mid) / half)
+        return mid + half * torch.tanh(raw)
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:
         """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""

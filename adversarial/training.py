@@ -52,7 +52,7 @@ from adversarial.policies import (
     Defender,
     DefenderController,
 )
-from adversarial.rollout import rollout
+from adversarial.rollout import StackedEnvironment, rollout
 from adversarial.system import Environment, System
 
 __all__ = ["CHECKPOINT", "METRICS", "TrainResult", "Trainer"]
@@ -164,7 +164,7 @@ class Trainer:
         ).to(self.device)
         self.attacker = AttackerPopulation(
             system, config.attackers, config.attacker_hidden, config.noise_dim,
-            generator=self.init_gen, dtype=self.dtype,
+            generator=self.init_gen, dtype=self.dtype, bias_spread=config.attacker_bias_spread,
         ).to(self.device)
         self.opt_defender = torch.optim.Adam(self.defender.parameters(), lr=config.lr_defender)
         self.opt_attacker = torch.optim.Adam(self.attacker.parameters(), lr=config.lr_attacker)
@@ -181,7 +181,7 @@ class Trainer:
         from adversarial.config import _did_you_mean
         from adversarial.errors import ConfigError
 
-        if self.config.scripted_mix == 0:
+        if self.config.scripted_mix == 0 and not self.config.scripted_worst:
             return {}
         envs = self.system.scripted_environments()
         names = self.config.scripted_envs or tuple(envs)
@@ -249,6 +249,33 @@ class Trainer:
                 if key in state:
                     state[key][member].zero_()
 
+    def _defender_objective(self, initial: torch.Tensor, H: int, temperature: float | None
+                            ) -> tuple[torch.Tensor, torch.Tensor]:
+        """J ``[N]`` the defender maximises and satisfied flags, per the scripted-environment mode."""
+        cfg = self.config
+        if cfg.scripted_worst:
+            # One rollout plays every state against every attacker member and every scripted
+            # environment; the defender's objective per state is the worst of them.
+            K, B = cfg.attackers, initial.shape[0]
+            parts = [(AttackerEnvironment(self.attacker), K * B)]
+            parts += [(env, B) for env in self.scripted.values()]
+            J, ok = self._terms(initial.repeat(len(parts) - 1 + K, 1), StackedEnvironment(parts),
+                                H, temperature)
+            J, ok = J.reshape(-1, B), ok.reshape(-1, B)
+            J = J.amin(dim=0) if cfg.defender_target == "worst" else J.mean(dim=0)
+            return J, ok.all(dim=0)
+        n_scripted = min(cfg.batch_size - 1, round(cfg.scripted_mix * cfg.batch_size)) if self.scripted else 0
+        J, ok = self._against_attackers(initial[n_scripted:], H, temperature)
+        J = J.amin(dim=0) if cfg.defender_target == "worst" else J.mean(dim=0)
+        parts, oks = [J], [ok.reshape(-1)]
+        chunks = torch.tensor_split(initial[:n_scripted], len(self.scripted)) if n_scripted else ()
+        for env, chunk in zip(self.scripted.values(), chunks):
+            if chunk.shape[0]:
+                Js, oks_ = self._terms(chunk, env, H, temperature)
+                parts.append(Js)
+                oks.append(oks_)
+        return torch.cat(parts), torch.cat(oks)
+
     def _iteration(self, it: int) -> dict[str, Any]:
         cfg = self.config
         H, temperature = cfg.horizon_at(it), cfg.temperature_at(it)
@@ -267,26 +294,16 @@ class Trainer:
             J_attacker = float(J.detach().mean())
         self.defender.requires_grad_(True)
 
-        n_scripted = min(cfg.batch_size - 1, round(cfg.scripted_mix * cfg.batch_size)) if self.scripted else 0
         self.attacker.requires_grad_(False)
         for k in range(cfg.defender_steps):
-            J, ok = self._against_attackers(initial[n_scripted:], H, temperature)
-            J = J.amin(dim=0) if cfg.defender_target == "worst" else J.mean(dim=0)
-            parts, oks = [J], [ok.reshape(-1)]
-            chunks = torch.tensor_split(initial[:n_scripted], len(self.scripted)) if n_scripted else ()
-            for env, chunk in zip(self.scripted.values(), chunks):
-                if chunk.shape[0]:
-                    Js, oks_ = self._terms(chunk, env, H, temperature)
-                    parts.append(Js)
-                    oks.append(oks_)
-            J_all = torch.cat(parts)
+            J_all, ok_all = self._defender_objective(initial, H, temperature)
             self._step(-J_all.mean(), self.defender, self.opt_defender, "defender", it, k)
         self.attacker.requires_grad_(True)
         return {
             "iteration": it + 1,
             "J_attacker": J_attacker,
             "J_defender": float(J_all.detach().mean()),
-            "satisfied": float(torch.cat(oks).float().mean()),
+            "satisfied": float(ok_all.float().mean()),
             "H": H,
             "temperature": temperature,
         }

@@ -115,11 +115,17 @@ class Platoon(System):
     noise_dim = 2
     default_spec = SPEC_PATH
     # The paper's recipe (Appendix B); see docs/platoon.md for what else helps.
+    # The paper's settings (dt, h, step ratio, network sizes, noise) with the recipe that makes the
+    # attacker strong and the defender robust on this system (docs/training.md, "platoon"):
+    # a horizon curriculum 40 -> 100 steps (full throttle needs ~4 s to show), and a defender
+    # trained against the worst of the attacker and the three worst-case scripted leaders.
     default_hparams = {
-        "dt": 0.05, "H": 40, "h": 10, "iterations": 1000,
-        "attacker_steps": 1, "defender_steps": 2,
+        "dt": 0.05, "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
+        "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
         "attacker_hidden": (10,), "defender_hidden": (10, 10), "noise_dim": 2,
-        "lr_attacker": 1e-3, "lr_defender": 1e-3, "H_test": 200,
+        "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
+        "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
+        "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
 
     def __post_init__(self) -> None:
@@ -162,10 +168,10 @@ class Platoon(System):
         return self.observe_defender(state)
 
     def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """Speeds mapped from ``[0, 37]`` to ``[-1, 1]``, the gap from ``[2, 10]`` to ``[-1, 1]``."""
-        half_v = self.params["v_max"] / 2
+        """Speeds as ``(v - 18.5) / 10`` (the centre of the 15-20 m/s initial speeds, so a 2 m/s
+        speed difference is 0.2), the gap from ``[2, 10]`` to ``[-1, 1]``."""
         mid_d, half_d = (GAP_MIN + GAP_MAX) / 2, (GAP_MAX - GAP_MIN) / 2
-        return torch.stack(((obs[..., 0] - half_v) / half_v, (obs[..., 1] - half_v) / half_v,
+        return torch.stack(((obs[..., 0] - 18.5) / 10.0, (obs[..., 1] - 18.5) / 10.0,
                             (obs[..., 2] - mid_d) / half_d), dim=-1)
 
     def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,7 @@ def test_population_members_act_on_their_own_block(toy):
         x = torch.cat([obs[4 * k: 4 * (k + 1)], z[4 * k: 4 * (k + 1)]], dim=1)
         h = torch.nn.functional.leaky_relu(x @ pop.net.weights[0][k] + pop.net.biases[0][k], 0.01)
         raw = h @ pop.net.weights[1][k] + pop.net.biases[1][k]
-        torch.testing.assert_close(out[4 * k: 4 * (k + 1)], 0.5 * torch.tanh(raw / 0.5))
+        torch.testing.assert_close(out[4 * k: 4 * (k + 1)], 0.5 * torch.tanh(raw))
     assert not torch.equal(pop.net.weights[0][0], pop.net.weights[0][1])
 
 

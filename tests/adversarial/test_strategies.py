@@ -1,0 +1,81 @@
+"""The strategy knobs beyond the paper: stacked environments, scripted worst case, diverse
+attacker populations, and adapting the attacker to each controller before evaluation."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from adversarial.adaptation import adapt_attacker
+from adversarial.errors import ConfigError
+from adversarial.objective import objective
+from adversarial.policies import AttackerEnvironment, AttackerPopulation
+from adversarial.rollout import StackedEnvironment, rollout
+from adversarial.training import Trainer
+
+
+def test_stacked_environment_equals_separate_rollouts(toy):
+    init = toy.sample_initial(5, torch.Generator().manual_seed(0))
+    ctrl = toy.baselines()["pd"]
+    envs = toy.scripted_environments()
+    parts = [(envs["zero"], 5), (envs["push"], 5)]
+    both = rollout(toy, ctrl, StackedEnvironment(parts), torch.cat([init, init]), 12)
+    zero = rollout(toy, ctrl, envs["zero"], init, 12)
+    push = rollout(toy, ctrl, envs["push"], init, 12)
+    torch.testing.assert_close(both.states, torch.cat([zero.states, push.states]))
+    torch.testing.assert_close(both.u_e, torch.cat([zero.u_e, push.u_e]))
+
+
+def test_bias_spread_starts_members_across_the_box(toy):
+    pop = AttackerPopulation(toy, members=3, hidden=(4,), generator=torch.Generator().manual_seed(0),
+                             bias_spread=3.0)
+    assert pop.net.biases[-1][:, 0].tolist() == [-3.0, 0.0, 3.0]
+    obs, z = torch.zeros(3 * 8, 2), torch.zeros(3 * 8, 1)
+    u = pop(obs, z).reshape(3, 8)
+    assert u[0].mean() < u[1].mean() < u[2].mean()
+    pop.reinitialise([2], torch.Generator().manual_seed(5))
+    assert pop.net.biases[-1][2, 0].item() == 3.0
+
+
+def test_scripted_worst_trains_and_is_deterministic(toy, toy_spec, fast_config):
+    cfg = fast_config("scripted_worst=true", "scripted_envs=push,zero", "attackers=2")
+    a, b = Trainer(toy, toy_spec, cfg), Trainer(toy, toy_spec, cfg)
+    a.train()
+    b.train()
+    for pa, pb in zip(a.defender.parameters(), b.defender.parameters()):
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0)
+
+
+def test_scripted_worst_objective_is_the_minimum_over_opponents(toy, toy_spec, fast_config):
+    cfg = fast_config("scripted_worst=true", "scripted_envs=push,zero")
+    trainer = Trainer(toy, toy_spec, cfg)
+    initial = toy.sample_initial(6, torch.Generator().manual_seed(3))
+    J, _ = trainer._defender_objective(initial, cfg.H, None)
+    for env in trainer.scripted.values():
+        Js, _ = trainer._terms(initial, env, cfg.H, None)
+        assert (J <= Js + 1e-6).all()
+
+
+def test_scripted_worst_excludes_scripted_mix(fast_config):
+    with pytest.raises(ConfigError, match="scripted_worst"):
+        fast_config("scripted_worst=true", "scripted_mix=0.5")
+
+
+def test_adapting_the_attacker_lowers_J_against_a_frozen_controller(toy, toy_spec, fast_config):
+    cfg = fast_config("batch_size=32", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=1, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+
+    def J(attacker):
+        init = toy.sample_initial(64, torch.Generator().manual_seed(9))
+        with torch.no_grad():
+            run = rollout(toy, pd, AttackerEnvironment(attacker), init, cfg.H,
+                          generator=torch.Generator().manual_seed(9))
+        return objective(toy_spec, toy.signal_values(run.states), cfg.h, dt=toy.dt).item()
+
+    adapted = adapt_attacker(toy, toy_spec, pd, pop, cfg, 30, seed=1)
+    assert J(adapted) < J(pop)
+    # The original is left untouched, and zero steps is a copy.
+    same = adapt_attacker(toy, toy_spec, pd, pop, cfg, 0, seed=1)
+    for p, q in zip(pop.parameters(), same.parameters()):
+        torch.testing.assert_close(p, q)
