@@ -122,7 +122,7 @@ class Platoon(System):
     default_hparams = {
         "dt": 0.05, "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
         "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
-        "attacker_hidden": (10,), "defender_hidden": (10, 10), "noise_dim": 2,
+        "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
         "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
         "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
