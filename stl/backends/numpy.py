@@ -136,31 +136,8 @@ def _trace_length(arrays: dict[str, np.ndarray], signals: Mapping[str, Any], tim
 
 
 def _time_stamps(time: Any, dt: float | None, n: int) -> np.ndarray:
-    if time is not None and dt is not None:
-        raise TraceError("give time or dt, not both")
-    if time is None:
-        step = 1.0 if dt is None else dt
-        try:
-            step = float(step)
-        except (TypeError, ValueError):
-            raise TraceError(f"dt must be a number, got {dt!r}") from None
-        if not (math.isfinite(step) and step > 0):
-            raise TraceError(f"dt must be finite and > 0, got {dt!r}")
-        return np.arange(n, dtype=np.float64) * step
-    try:
-        t = np.asarray(time, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TraceError("time is not an array of numbers") from None
-    if not np.all(np.isfinite(t)):
-        raise TraceError(f"time stamps must be finite (first bad one at sample {_first(~np.isfinite(t))})")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        k = _first(steps <= 0)
-        raise TraceError(
-            f"time must be strictly increasing: time[{k + 1}] = {float(t[k + 1])!r} "
-            f"after time[{k}] = {float(t[k])!r}"
-        )
-    return t
+    t, step = W.check_time(time, dt, n)
+    return np.arange(n, dtype=np.float64) * step if t is None else t
 
 
 def _first(mask: np.ndarray) -> int:

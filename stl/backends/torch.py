@@ -34,6 +34,7 @@ from torch import Tensor
 
 from stl import syntax as S
 from stl.backends import _torch_windows as W
+from stl.backends._windows import check_time
 from stl.errors import STLError, TraceError
 
 __all__ = ["DEFAULT_TEMPERATURE", "SEMANTICS", "robustness", "sliding_robustness"]
@@ -235,33 +236,10 @@ def _broadcast_shape(tensors: Mapping[str, Tensor]) -> tuple[int, ...]:
 
 
 def _check_time(time: Any, dt: float | None, T: int | None) -> tuple[np.ndarray | None, float]:
-    if time is not None and dt is not None:
-        raise TraceError("give time or dt, not both")
-    if time is None:
-        step = 1.0 if dt is None else dt
-        try:
-            step = float(step)
-        except (TypeError, ValueError):
-            raise TraceError(f"dt must be a positive number, got {dt!r}") from None
-        if not (math.isfinite(step) and step > 0):
-            raise TraceError(f"dt must be a positive number, got {dt!r}")
-        return None, step
     if isinstance(time, Tensor):
         time = time.detach().cpu().numpy()  # time is host-side data: moved once, here
-    try:
-        t = np.asarray(time, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TraceError("time must be a sequence of numbers") from None
-    if t.ndim != 1:
-        raise TraceError(f"time must have shape [T], got {list(t.shape)}")
-    if T is not None and len(t) != T:
-        raise TraceError(f"time has {len(t)} stamps but the signals have {T} samples")
-    if not np.all(np.isfinite(t)):
-        raise TraceError("time stamps must be finite")
-    if np.any(np.diff(t) <= 0):
-        k = int(np.argmax(np.diff(t) <= 0))
-        raise TraceError(f"time must be strictly increasing (time[{k + 1}] <= time[{k}])")
-    return t, 1.0
+    t, step = check_time(time, dt, T)
+    return (None, step) if t is None else (t, 1.0)
 
 
 def _context(formula, signals, time, dt, semantics, temperature) -> _Context:
