@@ -140,10 +140,6 @@ def _time_stamps(time: Any, dt: float | None, n: int) -> np.ndarray:
     return np.arange(n, dtype=np.float64) * step if t is None else t
 
 
-def _first(mask: np.ndarray) -> int:
-    return int(np.flatnonzero(mask)[0])
-
-
 # ---------------------------------------------------------------------------------------------
 # Evaluation: one function per node type
 # ---------------------------------------------------------------------------------------------
