@@ -125,11 +125,9 @@ class Defender(nn.Module):
         *,
         generator: torch.Generator | None = None,
         dtype: torch.dtype = torch.float32,
-        bias_spread: float = 0.0,
     ) -> None:
         super().__init__()
         self.system = system
-        self.bias_spread = bias_spread
         self.net = PopulationMLP(
             1, len(system.defender_obs), hidden, system.defender_action.dim,
             generator=_cpu_generator(generator), dtype=dtype,
