@@ -173,6 +173,16 @@ def _print_table(report: dict[str, Any]) -> None:
                   f"of {f['lost_states']} lost states")
 
 
+def _print_score(run_dir: Path) -> None:
+    from adversarial.score import read_score
+
+    score = read_score(run_dir)
+    if score is not None:
+        print(f"score: {score.value:.3f} (defender's worst satisfied fraction on the {score.states} "
+              f"states not certified lost, against {score.environment}; tie-break "
+              f"{score.tiebreak:.4g})")
+
+
 def _fraction(x: float | None) -> str:
     return "-" if x is None else f"{x:.3f}"
 
@@ -184,14 +194,17 @@ def _num(x: Any) -> str:
 def _evaluate_and_report(trainer: Any, run_dir: Path) -> dict[str, Any]:
     from adversarial.evaluation import evaluate
     from adversarial.report import write_report
+    from adversarial.score import SCORE_JSON, score_evaluation
     from adversarial.training import METRICS
 
     ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, trainer.config)
     metrics_path = run_dir / METRICS
     metrics = [json.loads(ln) for ln in metrics_path.read_text().splitlines() if ln.strip()] \
         if metrics_path.exists() else []
-    return write_report(run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
-                        iterations=trainer.iteration, metrics=metrics)
+    report = write_report(run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
+                          iterations=trainer.iteration, metrics=metrics)
+    _write_json(run_dir / SCORE_JSON, score_evaluation(ev).to_dict())
+    return report
 
 
 def _open_run(run_dir: Path, device: str | None = None, iterations: int | None = None) -> Any:
@@ -288,6 +301,7 @@ def train_main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 130
     _print_table(report)
+    _print_score(run_dir)
     print(f"report: {run_dir / 'report.md'}")
     return 0
 
@@ -306,5 +320,6 @@ def eval_main(argv: Sequence[str] | None = None) -> int:
     except (STLError, OSError) as err:
         return _fail("adveval", err)
     _print_table(report)
+    _print_score(run_dir)
     print(f"report: {run_dir / 'report.md'}")
     return 0

@@ -1,0 +1,137 @@
+"""One number per run: the defender's worst satisfied fraction where the game is winnable.
+
+A sweep ranks configurations by this score; ``advtrain`` writes it to ``score.json``.
+
+* **States.** The test states that :meth:`System.certify` does not certify *lost* (viable and
+  undetermined ones; all of them for a plugin that certifies nothing). On a lost state some
+  environment beats every controller, so scoring there can only reward luck or an attacker
+  that forgot an attack: a sweep must not win by exploiting them.
+* **Satisfied.** A rollout satisfies the spec when every requirement holds over the whole test
+  trajectory (``G(requirement)`` at time 0 is ``> 0`` for each of them).
+* **Worst.** The defender's satisfied fraction on those states against every environment of the
+  evaluation (the trained attacker, adapted to the defender when ``eval_attacker_steps > 0``,
+  and every scripted environment); the score is the minimum over the environments.
+* **Ties** are broken by the mean weighted robustness on the same states, again the minimum over
+  the environments (it is on the spec's normalised scale).
+
+Example:
+    >>> s = Score(0.95, 0.12, "full_brake", 175)
+    >>> s.key() > Score(0.95, 0.10, "attacker", 175).key()
+    True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adversarial.evaluation import DEFENDER, Evaluation
+from adversarial.system import LOST
+
+__all__ = ["SCORE_JSON", "Score", "progress_score", "read_score", "score_evaluation"]
+
+SCORE_JSON = "score.json"
+
+
+@dataclass(frozen=True)
+class Score:
+    """The sweep score of one evaluation.
+
+    Attributes:
+        value: the defender's worst satisfied fraction over the environments, on the states not
+            certified lost (``nan`` if every test state is lost).
+        tiebreak: the worst mean weighted robustness over the environments, on the same states.
+        environment: the environment that gave ``value`` (the first one on a tie).
+        states: how many test states were scored.
+    """
+
+    value: float
+    tiebreak: float
+    environment: str
+    states: int
+
+    def key(self) -> tuple[float, float]:
+        """Sort key, larger is better; ``nan`` sorts below every number."""
+        def finite(x: float) -> float:
+            return -math.inf if math.isnan(x) else x
+
+        return finite(self.value), finite(self.tiebreak)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (``nan`` becomes ``None``)."""
+        return {k: None if isinstance(v, float) and math.isnan(v) else v
+                for k, v in asdict(self).items()}
+
+
+def score_evaluation(evaluation: Evaluation) -> Score:
+    """The :class:`Score` of an :func:`~adversarial.evaluation.evaluate` result.
+
+    Example:
+        >>> import numpy as np
+        >>> from adversarial.evaluation import PairResult
+        >>> from adversarial.system import LOST, VIABLE
+        >>> pair = lambda env, rho: PairResult("defender", env, {"r": np.array(rho)}, np.array(rho))
+        >>> ev = Evaluation(rows=[], certification={}, codes=np.array([VIABLE, VIABLE, LOST]),
+        ...                 falsification=[], scenarios=[], time=np.zeros(1), initial=None,
+        ...                 pairs={("defender", "attacker"): pair("attacker", [0.5, -0.1, -1.0]),
+        ...                        ("defender", "brake"): pair("brake", [0.2, 0.3, -1.0])},
+        ...                 controllers=["defender"], environments=["attacker", "brake"])
+        >>> score_evaluation(ev)
+        Score(value=0.5, tiebreak=0.2, environment='attacker', states=2)
+    """
+    keep = np.asarray(evaluation.codes) != LOST
+    n = int(keep.sum())
+    worst, tiebreak, where = math.inf, math.inf, ""
+    for env in evaluation.environments:
+        pair = evaluation.pairs[DEFENDER, env]
+        if n == 0:
+            return Score(math.nan, math.nan, env, 0)
+        ok = np.stack([np.asarray(r)[keep] > 0 for r in pair.robustness.values()]).all(axis=0)
+        fraction = float(ok.mean())
+        if fraction < worst:
+            worst, where = fraction, env
+        tiebreak = min(tiebreak, float(np.asarray(pair.combined)[keep].mean()))
+    return Score(worst, tiebreak, where, n)
+
+
+def read_score(run_dir: str | Path) -> Score | None:
+    """The score a run directory holds (``score.json``), or ``None`` if it has none yet."""
+    path = Path(run_dir) / SCORE_JSON
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text())
+
+    def number(x: Any) -> float:
+        return math.nan if x is None else float(x)
+
+    return Score(number(data["value"]), number(data["tiebreak"]), str(data["environment"]),
+                 int(data["states"]))
+
+
+def progress_score(system: Any, spec: Any, defender: Any, attacker: Any, config: Any,
+                   states: int) -> Score:
+    """A cheap :class:`Score` during training: ``states`` test states, the attacker not adapted.
+
+    It runs :func:`~adversarial.evaluation.evaluate` with ``n_test = states`` and
+    ``eval_attacker_steps = 0``, and leaves every random generator as it found it, so training
+    that is interrupted by progress scores computes the same numbers as training that is not.
+    """
+    import random
+
+    import torch
+
+    from adversarial.evaluation import evaluate
+
+    saved = torch.get_rng_state(), np.random.get_state(), random.getstate()
+    try:
+        cfg = config.replace(n_test=states, eval_attacker_steps=0, n_scenarios=0)
+        return score_evaluation(evaluate(system, spec, defender, attacker, cfg))
+    finally:
+        torch.set_rng_state(saved[0])
+        np.random.set_state(saved[1])
+        random.setstate(saved[2])

@@ -1,0 +1,148 @@
+"""Multi-seed studies: one configuration over K seeds, summarised.
+
+For every row of the runs' evaluation (controller, environment, test set, requirement), the
+satisfied fraction's mean, minimum and 95% confidence interval over the seeds (Student's t:
+``mean +- t(0.975, K-1) * sd / sqrt(K)``, with the sample standard deviation; no interval for
+K = 1), and the same for the sweep score and the training time. Seeds whose run failed are
+counted and listed, never averaged in.
+
+Example:
+    >>> s = summarise_values([0.9, 1.0, 0.95])
+    >>> round(s["mean"], 3), s["min"], round(s["ci_low"], 3), round(s["ci_high"], 3)
+    (0.95, 0.9, 0.826, 1.074)
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from adversarial.score import read_score
+
+__all__ = ["STUDY_CSV", "STUDY_JSON", "STUDY_MD", "study", "summarise_values", "write_study"]
+
+STUDY_CSV, STUDY_JSON, STUDY_MD = "study.csv", "study.json", "study.md"
+_KEY = ("controller", "environment", "test_set", "requirement")
+
+
+def summarise_values(values: Sequence[float]) -> dict[str, float]:
+    """``n``, ``mean``, ``min``, ``max``, ``sd`` and the 95% interval ``ci_low``, ``ci_high``."""
+    import numpy as np
+    from scipy import stats
+
+    x = np.asarray([v for v in values if not math.isnan(v)], dtype=float)
+    n = len(x)
+    if n == 0:
+        nan = math.nan
+        return {"n": 0, "mean": nan, "min": nan, "max": nan, "sd": nan, "ci_low": nan, "ci_high": nan}
+    mean = float(x.mean())
+    sd = float(x.std(ddof=1)) if n > 1 else math.nan
+    half = float(stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n)) if n > 1 else math.nan
+    return {"n": n, "mean": mean, "min": float(x.min()), "max": float(x.max()), "sd": sd,
+            "ci_low": mean - half, "ci_high": mean + half}
+
+
+def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
+    """Summarise the run directories of one configuration's seeds.
+
+    Returns:
+        ``{"seeds": [...], "failed": [{"run_dir", "error"}], "rows": [...], "score": {...},
+        "train_seconds": {...}}``; each row is the evaluation key plus the statistics of its
+        satisfied fraction.
+    """
+    from adversarial.sweep.trial import read_error
+
+    seeds, failed = [], []
+    per_key: dict[tuple, list[float]] = {}
+    scores, seconds = [], []
+    for run_dir in run_dirs:
+        report_path = run_dir / "report.json"
+        score = read_score(run_dir)
+        if not report_path.is_file() or score is None:
+            failed.append({"run_dir": str(run_dir), "error": read_error(run_dir) or "no report"})
+            continue
+        report = json.loads(report_path.read_text())
+        config = json.loads((run_dir / "config.json").read_text())
+        seeds.append(config["seed"])
+        for row in report["evaluation"]:
+            per_key.setdefault(tuple(row[k] for k in _KEY), []).append(row["satisfied_fraction"])
+        scores.append(score.value)
+        seconds.append(float(report["train_seconds"]))
+    rows = [{**dict(zip(_KEY, key)), **summarise_values(v)} for key, v in per_key.items()]
+    return {"seeds": seeds, "failed": failed, "rows": rows, "score": summarise_values(scores),
+            "train_seconds": summarise_values(seconds)}
+
+
+def _fmt(x: float, digits: int = 3) -> str:
+    return "-" if isinstance(x, float) and math.isnan(x) else f"{x:.{digits}f}"
+
+
+def cell(s: dict[str, float], digits: int = 3) -> str:
+    """``mean [ci_low, ci_high] (min)`` of a summary."""
+    if s["n"] == 0:
+        return "-"
+    ci = f" [{_fmt(s['ci_low'], digits)}, {_fmt(s['ci_high'], digits)}]" if s["n"] > 1 else ""
+    return f"{_fmt(s['mean'], digits)}{ci} (min {_fmt(s['min'], digits)})"
+
+
+def markdown(result: dict[str, Any], title: str) -> str:
+    """The study as markdown: one controller x environment table per (requirement, test set)."""
+    k = len(result["seeds"])
+    out = [f"# {title}", "",
+           f"Over {k} seed{'s' if k != 1 else ''} ({', '.join(map(str, result['seeds']))}); "
+           "each cell: mean [95% confidence interval] (minimum) of the satisfied fraction.", "",
+           f"- score (worst satisfied fraction on the states not certified lost): "
+           f"{cell(result['score'])}",
+           f"- training time (s): {cell(result['train_seconds'], 1)}", ""]
+    if result["failed"]:
+        out += ["Failed seeds:", ""] + [f"- {f['run_dir']}: {f['error']}" for f in result["failed"]]
+        out.append("")
+    rows = result["rows"]
+    envs = list(dict.fromkeys(r["environment"] for r in rows))
+    groups = list(dict.fromkeys((r["requirement"], r["test_set"]) for r in rows))
+    by = {(r["requirement"], r["test_set"], r["controller"], r["environment"]): r for r in rows}
+    for req, test_set in groups:
+        ctrls = list(dict.fromkeys(r["controller"] for r in rows
+                                   if (r["requirement"], r["test_set"]) == (req, test_set)))
+        out += [f"## {req}, test set '{test_set}'", "",
+                "| controller | " + " | ".join(envs) + " |",
+                "|---|" + "---:|" * len(envs)]
+        for c in ctrls:
+            cells = [cell(by[req, test_set, c, e]) if (req, test_set, c, e) in by else "-"
+                     for e in envs]
+            out.append(f"| {c} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def write_study(result: dict[str, Any], out: Path, title: str) -> None:
+    """``study.json``, ``study.csv`` (one line per row, plus ``score`` and ``train_seconds``) and
+    ``study.md`` in ``out``, each written atomically."""
+    from adversarial.sweep.leaderboard import _atomic_write
+
+    _atomic_write(out / STUDY_JSON, json.dumps(_safe(result), indent=2) + "\n")
+    stats = ["n", "mean", "min", "max", "sd", "ci_low", "ci_high"]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["metric", *_KEY, *stats])
+    for name in ("score", "train_seconds"):
+        writer.writerow([name, "", "", "", "", *(result[name][s] for s in stats)])
+    for r in result["rows"]:
+        writer.writerow(["satisfied_fraction", *(r[k] for k in _KEY), *(r[s] for s in stats)])
+    _atomic_write(out / STUDY_CSV, buf.getvalue())
+    _atomic_write(out / STUDY_MD, markdown(result, title) + "\n")
+
+
+def _safe(x: Any) -> Any:
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _safe(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_safe(v) for v in x]
+    return x
