@@ -1,20 +1,31 @@
 """The ``advtrain`` and ``adveval`` commands.
 
-``advtrain --plugin NAME [--spec FILE] [--iterations N] [--seed S] [--device D] [--out DIR]
-[--resume DIR] [--set KEY=VALUE ...] [--config FILE.toml] [--list-plugins]`` trains, evaluates and
-writes a run directory (default ``runs/<plugin>-<timestamp>/``)::
+``advtrain --plugin NAME [--spec FILE] [--iterations N] [--seed S] [--device D] [--dt DT]
+[--out DIR] [--resume DIR] [--set KEY=VALUE ...] [--system KEY=VALUE ...] [--config FILE.toml]
+[--list-plugins] [--check-plugin NAME] [--list-params]`` trains, evaluates and writes a run
+directory (default ``runs/<plugin>-<timestamp>/``)::
 
-    config.json     resolved hyperparameters, seed, versions, command line, git commit
+    config.json     resolved hyperparameters, system parameters and dt, seed, versions,
+                    command line, git commit
     spec.stl        the spec as used
     checkpoint.pt   networks, optimisers, RNG states, iteration (see adversarial.training)
     metrics.jsonl   one line per iteration
     report.json, report.md, plots/*.png, scenarios/*.csv   (see adversarial.report)
 
-``adveval RUN_DIR`` re-evaluates a run from its checkpoint and rewrites the report.
+``--set`` sets training hyperparameters (``adversarial.config``), ``--system`` the plugin's
+physical parameters (its ``Params``; also a ``[system]`` table of the TOML config). Before any
+training the plugin passes :func:`adversarial.check_system` (``--check-plugin NAME`` runs only
+that).
+
+``adveval RUN_DIR [--device D] [--system KEY=VALUE ...] [--out DIR]`` re-evaluates a run from its
+checkpoint and rewrites its report; with ``--system`` (only the parameters the plugin lists in
+``evaluation_params``) the trained networks are evaluated on the changed system and the report
+goes to ``--out`` (default ``RUN_DIR/eval-KEY=VALUE...``).
 
 Exit status: 0 done; 1 training failed (non-finite objective: the last good checkpoint is kept);
-2 bad input (unknown plugin, bad spec or signal names, bad ``--set``, missing files), one line on
-stderr; 130 interrupted by Ctrl-C (a checkpoint was saved: continue with ``--resume``).
+2 bad input (unknown plugin, a plugin that fails its check, bad spec or signal names, bad
+``--set`` / ``--system``, missing files), one line on stderr; 130 interrupted by Ctrl-C (a
+checkpoint was saved: continue with ``--resume``).
 """
 
 from __future__ import annotations
@@ -45,12 +56,20 @@ def _train_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, help="training iterations (total, also on --resume)")
     p.add_argument("--seed", type=int, help="seed of every random stream of training")
     p.add_argument("--device", help="cpu or cuda")
+    p.add_argument("--dt", help="sampling period (default: the plugin's dt)")
     p.add_argument("--out", help="run directory (default runs/<plugin>-<timestamp>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR exactly")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyperparameter (repeatable)")
-    p.add_argument("--config", metavar="FILE.toml", help="hyperparameters from a TOML file")
+                   help="override a training hyperparameter (repeatable)")
+    p.add_argument("--system", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a physical parameter of the plugin (repeatable; see --list-params)")
+    p.add_argument("--config", metavar="FILE.toml",
+                   help="hyperparameters (top level or [train]) and system parameters ([system])")
     p.add_argument("--list-plugins", action="store_true", help="list plugins and exit")
+    p.add_argument("--list-params", action="store_true",
+                   help="list the physical parameters of --plugin and exit")
+    p.add_argument("--check-plugin", metavar="NAME",
+                   help="run the conformance check on plugin NAME (with --system, --dt) and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-eval", action="store_true", help="train only; evaluate later with adveval")
     return p
@@ -181,7 +200,50 @@ def _num(x: Any) -> str:
     return f"{x:.4g}" if isinstance(x, float) else str(x)
 
 
-def _evaluate_and_report(trainer: Any, run_dir: Path) -> dict[str, Any]:
+def _system_values(config_file: str | None, pairs: Sequence[str]) -> dict[str, Any]:
+    """System parameters: the TOML ``[system]`` table, then ``--system KEY=VALUE`` in order."""
+    from adversarial.config import read_config_file
+    from adversarial.params import parse_pair
+
+    values = dict(read_config_file(config_file)[1]) if config_file else {}
+    for text in pairs:
+        key, value = parse_pair(text, "--system")
+        values[key] = value
+    return values
+
+
+def _checked_system(cls: Any, params: Any, dt: Any) -> Any:
+    """The plugin instance, after it passed the conformance check (else SystemCheckError)."""
+    from adversarial.checks import check_system
+    from adversarial.registry import make_system
+
+    system = make_system(cls, params, dt)
+    check_system(system)
+    return system
+
+
+def _system_record(system: Any) -> dict[str, Any]:
+    from adversarial.params import to_json
+
+    return {"dt": system.dt, "params": to_json(system.params)}
+
+
+def _check_device(device: str) -> None:
+    import torch
+
+    from adversarial.errors import ConfigError
+
+    if not device.startswith("cuda"):
+        return
+    if not torch.cuda.is_available():
+        raise ConfigError(f"device = {device!r}: CUDA is not available here (torch "
+                          f"{torch.__version__}, {torch.cuda.device_count()} GPU(s)); use --device cpu")
+    index = int(device.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise ConfigError(f"device = {device!r}: this machine has {torch.cuda.device_count()} GPU(s)")
+
+
+def _evaluate_and_report(trainer: Any, run_dir: Path, out_dir: Path | None = None) -> dict[str, Any]:
     from adversarial.evaluation import evaluate
     from adversarial.report import write_report
     from adversarial.training import METRICS
@@ -190,48 +252,104 @@ def _evaluate_and_report(trainer: Any, run_dir: Path) -> dict[str, Any]:
     metrics_path = run_dir / METRICS
     metrics = [json.loads(ln) for ln in metrics_path.read_text().splitlines() if ln.strip()] \
         if metrics_path.exists() else []
-    return write_report(run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
+    return write_report(out_dir or run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
                         iterations=trainer.iteration, metrics=metrics)
 
 
-def _open_run(run_dir: Path, device: str | None = None, iterations: int | None = None) -> Any:
-    """A :class:`Trainer` restored from ``run_dir`` (config.json, spec.stl, checkpoint.pt)."""
-    from adversarial.config import resolve_config
+def _read_record(run_dir: Path) -> dict[str, Any]:
     from adversarial.errors import TrainingError
-    from adversarial.registry import load_plugin, make_system
-    from adversarial.training import CHECKPOINT, Trainer
 
     cfg_path = run_dir / CONFIG_JSON
     if not cfg_path.is_file():
         raise TrainingError(f"{run_dir} is not a run directory (no {CONFIG_JSON})")
     try:
         saved = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise TrainingError(f"{cfg_path}: invalid JSON: {exc}") from None
+    if not isinstance(saved, dict):
+        raise TrainingError(f"{cfg_path}: expected a JSON object, got {type(saved).__name__}")
+    for key, kind in (("plugin", str), ("config", dict)):
+        if not isinstance(saved.get(key), kind):
+            raise TrainingError(f"{cfg_path}: {key!r} is missing or not a {kind.__name__}")
+    system = saved.get("system", {"params": {}})
+    if not (isinstance(system, dict) and isinstance(system.get("params", {}), dict)):
+        raise TrainingError(f"{cfg_path}: 'system' must be an object with a 'params' object")
+    return saved
+
+
+def _open_run(run_dir: Path, device: str | None = None, iterations: int | None = None,
+              system_changes: Sequence[str] = ()) -> tuple[Any, dict[str, Any]]:
+    """A :class:`Trainer` restored from ``run_dir`` (config.json, spec.stl, checkpoint.pt).
+
+    ``system_changes`` (``KEY=VALUE``, adveval only) change parameters the plugin lists in
+    ``evaluation_params``; the networks are then loaded into the changed system.
+    """
+    from adversarial.config import resolve_config
+    from adversarial.errors import ConfigError, TrainingError
+    from adversarial.registry import load_plugin
+    from adversarial.training import CHECKPOINT, Trainer
+
+    saved = _read_record(run_dir)
     cls = load_plugin(saved["plugin"])
-    defaults = {k: tuple(v) if isinstance(v, list) else v for k, v in saved["config"].items()}
-    cfg = resolve_config(plugin_defaults=defaults, iterations=iterations, device=device)
-    system = make_system(cls, cfg.dt)
+    recorded = dict(saved["config"])
+    record = saved.get("system", {})
+    params = dict(record.get("params", {}))
+    dt = recorded.get("dt", record.get("dt"))
+    trained = _checked_system(cls, params, dt)
+    system = trained
+    if system_changes:
+        changes = _system_values(None, system_changes)
+        allowed = tuple(trained.evaluation_params)
+        refused = [k for k in changes if k not in allowed]
+        if refused:
+            raise ConfigError(
+                f"--system {refused[0]}: plugin {trained.name!r} does not declare that its trained "
+                f"networks fit another {refused[0]} (evaluation_params: "
+                f"{', '.join(allowed) if allowed else 'none'})")
+        system = _checked_system(cls, {**params, **changes}, trained.dt)
+        _check_same_interfaces(trained, system)
+    cfg = resolve_config(recorded=recorded, iterations=iterations, device=device)
+    _check_device(cfg.device)
     spec = _load_spec(run_dir / SPEC_FILE, system)
     trainer = Trainer(system, spec, cfg, run_dir)
     trainer.load_checkpoint(run_dir / CHECKPOINT)
+    if iterations is not None and iterations < trainer.iteration:
+        raise TrainingError(f"--iterations {iterations} is below the {trainer.iteration} iterations "
+                            f"already done in {run_dir}; give at least {trainer.iteration}")
     return trainer, saved
 
 
+def _check_same_interfaces(trained: Any, changed: Any) -> None:
+    """The networks of ``trained`` fit ``changed``: same observation and action sizes."""
+    from adversarial.errors import ConfigError
+
+    for what, get in (("defender observations", lambda s: len(s.defender_obs)),
+                      ("attacker observations", lambda s: len(s.attacker_obs)),
+                      ("defender actions", lambda s: s.defender_action.dim),
+                      ("attacker actions", lambda s: s.attacker_action.dim),
+                      ("noise_dim", lambda s: s.noise_dim)):
+        if get(trained) != get(changed):
+            raise ConfigError(f"--system: the changed system has {get(changed)} {what}, the trained "
+                              f"networks {get(trained)}; they do not fit")
+
+
 def _new_run(args: argparse.Namespace, argv: Sequence[str]) -> tuple[Any, Path]:
-    from adversarial.config import resolve_config
+    from adversarial.config import resolve_config, user_values
     from adversarial.errors import TrainingError
-    from adversarial.registry import load_plugin, make_system
+    from adversarial.registry import load_plugin
     from adversarial.training import CHECKPOINT, Trainer
 
     if not args.plugin:
         raise TrainingError("give --plugin NAME (see --list-plugins) or --resume RUN_DIR")
     cls = load_plugin(args.plugin)
-    cfg = resolve_config(plugin_defaults=getattr(cls, "default_hparams", {}),
-                         config_file=args.config, overrides=args.set,
-                         iterations=args.iterations, seed=args.seed, device=args.device)
-    system = make_system(cls, cfg.dt)
-    spec_path = Path(args.spec) if args.spec else Path(cls.default_spec)
+    # dt is needed to create the system, whose declarations (default_hparams) come next.
+    dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
+    system = _checked_system(cls, _system_values(args.config, args.system), dt)
+    cfg = resolve_config(plugin_defaults=system.default_hparams, config_file=args.config,
+                         overrides=args.set, iterations=args.iterations, seed=args.seed,
+                         device=args.device, dt=system.dt)
+    _check_device(cfg.device)
+    spec_path = Path(args.spec) if args.spec else Path(system.default_spec)
     spec = _load_spec(spec_path, system)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) if args.out else Path("runs") / f"{args.plugin}-{stamp}"
@@ -241,11 +359,39 @@ def _new_run(args: argparse.Namespace, argv: Sequence[str]) -> tuple[Any, Path]:
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / SPEC_FILE).write_text(spec.text)
     _write_json(run_dir / CONFIG_JSON, {
-        "plugin": args.plugin, "config": cfg.to_dict(), "seed": cfg.seed,
-        "spec": str(spec_path), "versions": _versions(), "command": ["advtrain", *argv],
-        "git_commit": _git_commit(), "created": stamp,
+        "plugin": args.plugin, "config": cfg.to_dict(), "system": _system_record(system),
+        "seed": cfg.seed, "spec": str(spec_path), "versions": _versions(),
+        "command": ["advtrain", *argv], "git_commit": _git_commit(), "created": stamp,
     })
     return trainer, run_dir
+
+
+def _check_plugin(args: argparse.Namespace) -> int:
+    from adversarial.config import user_values
+    from adversarial.registry import load_plugin
+
+    cls = load_plugin(args.check_plugin)
+    dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
+    system = _checked_system(cls, _system_values(args.config, args.system), dt)
+    print(f"plugin {args.check_plugin!r} conforms ({type(system).__module__}.{type(system).__name__},"
+          f" dt = {system.dt:g}, {system.params})")
+    return 0
+
+
+def _list_params(args: argparse.Namespace) -> int:
+    from adversarial.errors import TrainingError
+    from adversarial.params import describe
+    from adversarial.registry import load_plugin
+
+    if not args.plugin:
+        raise TrainingError("--list-params needs --plugin NAME")
+    cls = load_plugin(args.plugin)
+    rows = [("dt", "float", repr(cls.dt), "sampling period (default of --dt)")]
+    rows += describe(cls.Params)
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    for row in rows:
+        print("  ".join(x.ljust(w) for x, w in zip(row[:3], widths)) + "  " + row[3])
+    return 0
 
 
 def train_main(argv: Sequence[str] | None = None) -> int:
@@ -257,9 +403,13 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.list_plugins:
             return _list_plugins()
+        if args.check_plugin:
+            return _check_plugin(args)
+        if args.list_params:
+            return _list_params(args)
         if args.resume:
-            ignored = [f for f in ("plugin", "spec", "seed", "out", "config") if getattr(args, f)]
-            if ignored or args.set:
+            ignored = [f for f in ("plugin", "spec", "seed", "out", "config", "dt") if getattr(args, f)]
+            if ignored or args.set or args.system:
                 raise TrainingError("--resume continues a run with its saved settings; only "
                                     "--iterations and --device may change")
             run_dir = Path(args.resume)
@@ -293,18 +443,32 @@ def train_main(argv: Sequence[str] | None = None) -> int:
 
 
 def eval_main(argv: Sequence[str] | None = None) -> int:
-    """``adveval RUN_DIR [--device D]``: evaluate a run's checkpoint and rewrite its report."""
+    """``adveval RUN_DIR [--device D] [--system KEY=VALUE] [--out DIR]``: evaluate a run's checkpoint."""
     p = argparse.ArgumentParser(prog="adveval", description="Evaluate a trained run.")
     p.add_argument("run_dir", help="a directory written by advtrain")
     p.add_argument("--device", help="cpu or cuda")
+    p.add_argument("--system", action="append", default=[], metavar="KEY=VALUE",
+                   help="evaluate on a changed system (parameters the plugin allows; repeatable)")
+    p.add_argument("--out", help="report directory (default: RUN_DIR; with --system: "
+                                 "RUN_DIR/eval-KEY=VALUE...)")
     args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
     run_dir = Path(args.run_dir)
     try:
-        trainer, _ = _open_run(run_dir, args.device)
+        trainer, _ = _open_run(run_dir, args.device, system_changes=args.system)
+        out_dir = Path(args.out) if args.out else None
+        if args.system and out_dir is None:
+            out_dir = run_dir / ("eval-" + ",".join(t.replace(" ", "") for t in args.system))
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            _write_json(out_dir / "evaluation.json", {
+                "run": str(run_dir), "system": _system_record(trainer.system),
+                "changes": list(args.system), "versions": _versions(),
+                "command": ["adveval", *(sys.argv[1:] if argv is None else argv)],
+            })
         _set_threads(trainer.config.threads)
-        report = _evaluate_and_report(trainer, run_dir)
+        report = _evaluate_and_report(trainer, run_dir, out_dir)
     except (STLError, OSError) as err:
         return _fail("adveval", err)
     _print_table(report)
-    print(f"report: {run_dir / 'report.md'}")
+    print(f"report: {(out_dir or run_dir) / 'report.md'}")
     return 0

@@ -15,23 +15,22 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import types
-import typing
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from adversarial.errors import ConfigError
+from adversarial.params import coerce, did_you_mean, parse_pair
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["TrainConfig", "parse_override", "resolve_config"]
+__all__ = ["TrainConfig", "parse_override", "read_config_file", "resolve_config", "user_values"]
 
 
 
@@ -47,7 +46,8 @@ class TrainConfig:
     """Every knob of training and evaluation (defaults: the paper's recipe, Appendix B).
 
     Time and horizons:
-        dt: sampling period in seconds (overrides the plugin's ``dt``).
+        dt: sampling period, in the plugin's time unit (``None``: the plugin's ``dt``; a value
+            overrides it explicitly). A run records the period it used here.
         H: training rollout length in steps; a rollout has ``H + 1`` states ``s_0 .. s_H``.
         h: window length in samples over which each requirement is scored (the paper's h).
         H_max: if set, a curriculum grows the training horizon linearly from ``H`` to ``H_max``
@@ -109,7 +109,7 @@ class TrainConfig:
         n_scenarios: most violating test scenarios saved per controller.
     """
 
-    dt: float = 0.05
+    dt: float | None = None
     H: int = 40
     h: int = 10
     H_max: int | None = None
@@ -179,10 +179,18 @@ class TrainConfig:
 _FIELDS = {f.name: f for f in dataclasses.fields(TrainConfig)}
 
 
+_SEED_MAX = 2**63 - 8  # torch generators take 64-bit seeds; training uses seed + 0..2
+_BIAS_SPREAD_MAX = 100.0  # raw units before tanh: beyond ~20 every member is already saturated
+_DEVICE = re.compile(r"cpu|cuda(:\d+)?")
+
+
 def _validate(cfg: TrainConfig) -> None:
     def need(ok: bool, key: str, what: str) -> None:
         if not ok:
             raise ConfigError(f"{key} = {getattr(cfg, key)!r}: expected {what}")
+
+    def positive(x: float | None) -> bool:
+        return x is not None and math.isfinite(x) and x > 0
 
     for key in ("H", "h", "H_test", "n_test", "iterations", "defender_steps",
                 "batch_size", "attackers", "checkpoint_every"):
@@ -192,102 +200,39 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
     need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
     need(0 < cfg.curriculum_fraction <= 1, "curriculum_fraction", "a number in (0, 1]")
-    need(cfg.dt > 0 and math.isfinite(cfg.dt), "dt", "a positive number")
+    need(cfg.dt is None or positive(cfg.dt), "dt", "None (the plugin's) or a positive number")
     for key in ("lr_attacker", "lr_defender"):
-        need(getattr(cfg, key) > 0, key, "a positive number")
-    need(cfg.grad_clip is None or cfg.grad_clip > 0, "grad_clip", "None or a positive number")
+        need(positive(getattr(cfg, key)), key, "a positive number")
+    need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
-        need(getattr(cfg, key) is None or getattr(cfg, key) > 0, key, "None or a positive number")
+        need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,
+             "None or a positive finite number")
     need(all(w >= 1 for w in cfg.attacker_hidden), "attacker_hidden", "a list of widths >= 1")
     need(all(w >= 1 for w in cfg.defender_hidden), "defender_hidden", "a list of widths >= 1")
     need(cfg.noise_dim is None or cfg.noise_dim >= 0, "noise_dim", "None or an integer >= 0")
     need(cfg.defender_target in ("worst", "all"), "defender_target", "'worst' or 'all'")
+    need(0 <= cfg.attacker_bias_spread <= _BIAS_SPREAD_MAX, "attacker_bias_spread",
+         f"a number in [0, {_BIAS_SPREAD_MAX:g}] (raw units before the tanh squash)")
     need(0 <= cfg.scripted_mix < 1, "scripted_mix", "a fraction in [0, 1)")
     need(not (cfg.scripted_worst and cfg.scripted_mix), "scripted_worst",
          "False when scripted_mix is set (choose one way of using scripted environments)")
+    for key in ("seed", "test_seed"):
+        need(0 <= getattr(cfg, key) <= _SEED_MAX, key, f"an integer in [0, {_SEED_MAX}]")
     need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")
     need(cfg.threads is None or cfg.threads >= 1, "threads", "None or an integer >= 1")
-    need(cfg.device == "cpu" or cfg.device.startswith("cuda"), "device", "'cpu' or 'cuda[:N]'")
+    need(_DEVICE.fullmatch(cfg.device) is not None, "device", "'cpu', 'cuda' or 'cuda:N'")
 
 
-def _did_you_mean(name: str, known: Iterable[str]) -> str:
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
+_did_you_mean = did_you_mean
 
 
 def _unknown_key(key: str, where: str) -> ConfigError:
-    return ConfigError(f"unknown hyperparameter {key!r} ({where}){_did_you_mean(key, _FIELDS)}")
-
-
-def _type_name(tp: Any) -> str:
-    return getattr(tp, "__name__", str(tp))
+    return ConfigError(f"unknown hyperparameter {key!r} ({where}){did_you_mean(key, _FIELDS)}")
 
 
 def _coerce(key: str, value: Any, where: str) -> Any:
-    """``value`` converted to the declared type of field ``key`` (strings are parsed)."""
-    hint = typing.get_type_hints(TrainConfig)[key]
-    options = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, types.UnionType) else (hint,)
-    errors = []
-    for tp in options:
-        try:
-            return _coerce_to(tp, value)
-        except (TypeError, ValueError) as exc:
-            errors.append(str(exc))
-    expected = " or ".join(_describe(tp) for tp in options)
-    raise ConfigError(f"{key} = {value!r} ({where}): expected {expected}")
-
-
-def _describe(tp: Any) -> str:
-    if tp is type(None):
-        return "none"
-    if typing.get_origin(tp) is tuple:
-        return f"a list of {_type_name(typing.get_args(tp)[0])}"
-    return _type_name(tp)
-
-
-def _coerce_to(tp: Any, value: Any) -> Any:
-    if tp is type(None):
-        if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null", "")):
-            return None
-        raise ValueError("not none")
-    if typing.get_origin(tp) is tuple:
-        item = typing.get_args(tp)[0]
-        if isinstance(value, str):
-            text = value.strip().strip("[]()")
-            value = [v for v in (p.strip().strip("'\"") for p in text.split(",")) if v]
-        if not isinstance(value, (list, tuple)):
-            raise TypeError("not a list")
-        return tuple(_coerce_to(item, v) for v in value)
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
-            return value.lower() in ("true", "1", "yes")
-        raise TypeError("not a bool")
-    if tp is int:
-        if isinstance(value, bool):
-            raise TypeError("bool is not int")
-        if isinstance(value, int):
-            return value
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        if isinstance(value, str):
-            return int(value.strip())
-        raise TypeError("not an int")
-    if tp is float:
-        if isinstance(value, bool):
-            raise TypeError("bool is not float")
-        if isinstance(value, (int, float)):
-            return float(value)
-        if isinstance(value, str):
-            return float(value.strip())
-        raise TypeError("not a float")
-    if tp is str:
-        if isinstance(value, str):
-            return value.strip()
-        raise TypeError("not a string")
-    raise TypeError(f"unsupported type {tp}")
+    return coerce(TrainConfig, key, value, where)
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -300,9 +245,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         >>> parse_override("defender_hidden=16,16")
         ('defender_hidden', (16, 16))
     """
-    if "=" not in text:
-        raise ConfigError(f"--set {text!r}: expected KEY=VALUE")
-    key, value = (p.strip() for p in text.split("=", 1))
+    key, value = parse_pair(text, "--set")
     if key not in _FIELDS:
         raise _unknown_key(key, "--set")
     return key, _coerce(key, value, "--set")
@@ -310,23 +253,74 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        data = tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ConfigError(f"config file not found: {path}") from None
     except OSError as exc:
         raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
-    if isinstance(data.get("train"), dict):
-        rest = {k: v for k, v in data.items() if k != "train"}
-        data = {**rest, **data["train"]}
-    return data
+
+
+def read_config_file(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(hyperparameters, system parameters)`` of a TOML config file.
+
+    Hyperparameters are the top-level ``key = value`` pairs and those of a ``[train]`` table;
+    system parameters are those of a ``[system]`` table (unchecked here: the plugin's ``Params``
+    checks them).
+
+    Raises:
+        ConfigError: the file is missing, unreadable or not TOML, or ``train`` / ``system`` is
+            not a table.
+    """
+    data = _read_toml(Path(path))
+    for table in ("train", "system"):
+        if table in data and not isinstance(data[table], dict):
+            raise ConfigError(f"{path}: {table!r} must be a table ([{table}]), "
+                              f"got {type(data[table]).__name__}")
+    train = {k: v for k, v in data.items() if k not in ("train", "system")}
+    train.update(data.get("train", {}))
+    return train, dict(data.get("system", {}))
+
+
+def _layer(where: str, layer: Mapping[str, Any]) -> dict[str, Any]:
+    values = {}
+    for key, value in layer.items():
+        if key not in _FIELDS:
+            raise _unknown_key(str(key), where)
+        values[key] = _coerce(key, value, where)
+    return values
+
+
+def user_values(
+    *, config_file: str | Path | None = None, overrides: Iterable[str] = (), **explicit: Any
+) -> dict[str, Any]:
+    """The hyperparameters the user set: TOML file < ``--set`` < dedicated flags, converted.
+
+    ``None`` flags are ignored. The CLIs read ``dt`` from here to create the system before
+    resolving the rest on top of the system's ``default_hparams``.
+
+    Example:
+        >>> user_values(overrides=["dt=0.1", "H=20"], iterations=None)
+        {'dt': 0.1, 'H': 20}
+    """
+    values: dict[str, Any] = {}
+    if config_file is not None:
+        values.update(_layer(str(config_file), read_config_file(config_file)[0]))
+    for text in overrides:
+        key, value = parse_override(text)
+        values[key] = value
+    values.update(_layer("argument", {k: v for k, v in explicit.items() if v is not None}))
+    return values
 
 
 def resolve_config(
     *,
     base: TrainConfig | None = None,
     plugin_defaults: Mapping[str, Any] | None = None,
+    recorded: Mapping[str, Any] | None = None,
     config_file: str | Path | None = None,
     overrides: Iterable[str] = (),
     **explicit: Any,
@@ -335,8 +329,11 @@ def resolve_config(
 
     Args:
         base: the starting point (default: the library defaults).
-        plugin_defaults: the plugin's ``default_hparams``.
-        config_file: a TOML file of ``key = value`` pairs (top level or a ``[train]`` table).
+        plugin_defaults: the plugin's ``default_hparams`` (``dt`` is refused here: a plugin
+            declares its sampling period as its ``dt`` attribute).
+        recorded: a run's recorded configuration (``config.json``), on top of the plugin's.
+        config_file: a TOML file of ``key = value`` pairs (top level or a ``[train]`` table; a
+            ``[system]`` table is for the system, see :func:`read_config_file`).
         overrides: ``"KEY=VALUE"`` strings (``--set``), applied in order.
         **explicit: values from dedicated CLI flags (``iterations=...``); ``None`` is ignored.
 
@@ -351,22 +348,15 @@ def resolve_config(
         64
     """
     values = dataclasses.asdict(base) if base is not None else {}
-    layers: list[tuple[str, Mapping[str, Any]]] = [("plugin default_hparams", plugin_defaults or {})]
-    if config_file is not None:
-        layers.append((str(config_file), _read_toml(Path(config_file))))
-    for where, layer in layers:
-        for key, value in layer.items():
-            if key not in _FIELDS:
-                raise _unknown_key(key, where)
-            values[key] = _coerce(key, value, where)
-    for text in overrides:
-        key, value = parse_override(text)
-        values[key] = value
-    for key, value in explicit.items():
-        if value is None:
-            continue
-        if key not in _FIELDS:
-            raise _unknown_key(key, "argument")
-        values[key] = _coerce(key, value, "argument")
+    defaults = dict(plugin_defaults or {})
+    if "dt" in defaults:
+        raise ConfigError("dt (plugin default_hparams): declare the plugin's sampling period "
+                          "as its class attribute dt, not as a hyperparameter")
+    values.update(_layer("plugin default_hparams", defaults))
+    if recorded is not None:
+        if not isinstance(recorded, Mapping):
+            raise ConfigError(f"recorded configuration: expected a mapping, got {type(recorded).__name__}")
+        values.update(_layer("config.json", recorded))
+    values.update(user_values(config_file=config_file, overrides=overrides, **explicit))
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     return TrainConfig(**values)

@@ -22,11 +22,12 @@ Example:
 from __future__ import annotations
 
 import difflib
+import inspect
 import warnings
 from importlib import metadata
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from adversarial.errors import PluginError
+from adversarial.errors import ConfigError, PluginError
 
 if TYPE_CHECKING:  # pragma: no cover
     from adversarial.system import System
@@ -99,11 +100,7 @@ def load_plugin(name: str) -> type[System]:
         return _loaded[name]
     eps = _entry_points()
     if name not in eps:
-        known = available_plugins()
-        close = difflib.get_close_matches(name, known, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        listing = ", ".join(known) if known else "none (is the package installed? pip install -e .)"
-        raise PluginError(f"unknown plugin {name!r}{hint} (available: {listing})")
+        raise PluginError(_unknown_message(name, eps))
     ep = eps[name]
     try:
         cls = _load_entry_point(ep)
@@ -129,19 +126,63 @@ def list_plugins() -> dict[str, type[System]]:
     return dict(sorted(found.items()))
 
 
-def make_system(cls: type[System], dt: float | None = None) -> System:
-    """An instance of plugin class ``cls`` with sampling period ``dt`` (default: the class's).
+def _unknown_message(name: str, eps: dict[str, metadata.EntryPoint]) -> str:
+    # Only here are all entry points imported: the message must not offer a plugin that breaks.
+    working, broken = list(_registered), []
+    for other, ep in sorted(eps.items()):
+        if other in _registered:
+            continue
+        try:
+            _loaded[other] = _loaded.get(other) or _load_entry_point(ep)
+            working.append(other)
+        except Exception as exc:
+            broken.append(f"{other} ({type(exc).__name__})")
+    working = sorted(working)
+    close = difflib.get_close_matches(name, working, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    listing = ", ".join(working) if working else "none (is the package installed? pip install -e .)"
+    broken_note = f"; broken, failing to import: {', '.join(broken)}" if broken else ""
+    return f"unknown plugin {name!r}{hint} (available: {listing}{broken_note})"
+
+
+def _accepts(sig: inspect.Signature, name: str) -> bool:
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    params = sig.parameters.values()
+    return (name in sig.parameters and sig.parameters[name].kind in kinds) or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def make_system(cls: type[System], params: Any = None, dt: float | None = None) -> System:
+    """An instance of plugin class ``cls``: ``cls(params=params, dt=dt)``.
+
+    Args:
+        cls: a :class:`~adversarial.system.System` subclass.
+        params: its ``Params`` instance or a mapping of parameter name -> value (``None``: the
+            defaults).
+        dt: the sampling period (``None``: the plugin's ``dt``).
 
     Raises:
-        PluginError: the class cannot be instantiated without arguments.
+        ConfigError: a bad parameter or ``dt`` (one line naming it).
+        PluginError: the class's constructor does not take ``(params=None, *, dt=None)``, or it
+            failed for another reason (the message names the exception).
+
+    Example:
+        >>> platoon = make_system(load_plugin("platoon"), {"v_max": "30"}, dt=0.1)
+        >>> platoon.dt, platoon.params.v_max
+        (0.1, 30.0)
     """
+    label = getattr(cls, "name", cls.__name__)
     try:
-        system = cls() if dt is None else cls(dt=dt)
-    except TypeError:
-        try:
-            system = cls()
-        except TypeError as exc:
-            raise PluginError(f"plugin {cls.__name__} cannot be created: {exc}") from None
-        if dt is not None:
-            system.dt = dt
-    return system
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):  # a C-level constructor: nothing to inspect, call it
+        sig = None
+    if sig is not None and not (_accepts(sig, "params") and _accepts(sig, "dt")):
+        raise PluginError(f"plugin {label!r}: {cls.__name__}{sig} must accept the keyword "
+                          "arguments params= and dt= (keep System.__init__'s signature)")
+    try:
+        return cls(params=params, dt=dt)
+    except ConfigError:
+        raise
+    except Exception as exc:
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise PluginError(f"plugin {label!r} cannot be created: {detail}") from None

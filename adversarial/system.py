@@ -30,19 +30,23 @@ and :func:`adversarial.check_system` tests it for conformance.
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
+
+from adversarial.errors import ConfigError
+from adversarial.params import build
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
     "VIABLE", "LOST", "UNDETERMINED",
-    "ActionSpace", "Controller", "Environment", "Signal", "System",
+    "ActionSpace", "Controller", "Environment", "NoParams", "Signal", "System",
 ]
 
 # Certification codes returned by System.certify (one per test state).
@@ -132,14 +136,20 @@ class Environment(Controller):
     """
 
 
-@dataclass
+@dataclass(frozen=True)
+class NoParams:
+    """The parameters of a system that has none."""
+
+
 class System(abc.ABC):
     """Base class of every system plugin.
 
-    Subclasses set the class attributes and implement the abstract methods. Instances hold the
-    resolved parameters (``dt`` and physical constants), never rollout state.
+    Subclasses set the declarations and implement the abstract methods. Instances hold the
+    resolved parameters (``dt`` and the physical constants ``params``), never rollout state.
 
-    Class attributes every plugin sets:
+    Declarations (class attributes are the simple way; a plugin whose declarations depend on its
+    parameters sets them per instance in ``__init__`` after ``super().__init__``, or as
+    properties -- the CLIs read them only from the instance):
         name: short name used on the command line (``advtrain --plugin NAME``).
         description: one line, shown by ``advtrain --list-plugins``.
         state_names: names of the state components, in order (``[B, S]``).
@@ -149,23 +159,61 @@ class System(abc.ABC):
         noise_dim: dimension of the attacker's noise ``z ~ N(0, I)``.
         default_spec: path of the default spec file (``.stl``).
         default_hparams: training hyperparameters (see ``adversarial.config``) this system
-            prefers: ``dt, H, h, iterations, attacker_steps, defender_steps, batch_size, ...``.
+            prefers: ``H, h, iterations, attacker_steps, defender_steps, batch_size, ...``
+            (not ``dt``: that is the attribute below).
+
+    Class attributes with defaults:
+        dt: the default sampling period, in the plugin's time unit (0.05 s unless the plugin says
+            otherwise); ``advtrain --dt`` or the ``dt`` hyperparameter overrides it explicitly.
+        Params: a frozen dataclass of the physical constants (typed, defaults, documented with
+            ``field(metadata={"doc": ..., "unit": ...})``, range checks in its ``__post_init__``
+            raising ``ValueError``); default :class:`NoParams`.
+        evaluation_params: names of the ``Params`` fields ``adveval --system`` may change: the
+            trained networks still fit a system that differs only in these (default: none).
+
+    Args:
+        params: a ``Params`` instance, or a mapping of field name -> value (strings are parsed
+            as the field's type), or ``None`` for the defaults.
+        dt: the sampling period (``None``: the class's ``dt``).
+
+    Raises:
+        ConfigError: an unknown parameter, a value of the wrong type, one that ``Params``
+            refuses, or a ``dt`` that is not a positive number.
+
+    A plugin that overrides ``__init__`` keeps this signature, ``(params=None, *, dt=None)``:
+    :func:`adversarial.registry.make_system` creates every plugin that way.
     """
 
     name: ClassVar[str]
     description: ClassVar[str]
-    state_names: ClassVar[tuple[str, ...]]
-    signals: ClassVar[tuple[Signal, ...]]
-    defender_action: ClassVar[ActionSpace]
-    attacker_action: ClassVar[ActionSpace]
-    defender_obs: ClassVar[tuple[str, ...]]
-    attacker_obs: ClassVar[tuple[str, ...]]
-    noise_dim: ClassVar[int] = 2
-    default_spec: ClassVar[Path]
-    default_hparams: ClassVar[Mapping[str, Any]] = {}
+    state_names: tuple[str, ...]
+    signals: tuple[Signal, ...]
+    defender_action: ActionSpace
+    attacker_action: ActionSpace
+    defender_obs: tuple[str, ...]
+    attacker_obs: tuple[str, ...]
+    noise_dim: int = 2
+    default_spec: Path
+    default_hparams: Mapping[str, Any] = {}
 
     dt: float = 0.05
-    params: dict[str, float] = field(default_factory=dict)
+    Params: ClassVar[type] = NoParams
+    evaluation_params: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
+        label = f"{getattr(self, 'name', type(self).__name__)} system parameter"
+        params_cls = type(self).Params
+        if params is None or isinstance(params, params_cls):
+            self.params = params if params is not None else build(params_cls, {}, where="", what=label)
+        elif isinstance(params, Mapping):
+            self.params = build(params_cls, params, where="", what=label)
+        else:
+            raise ConfigError(f"{label}s: expected a {params_cls.__name__} or a mapping, "
+                              f"got {type(params).__name__}")
+        self.dt = _check_dt(type(self).dt if dt is None else dt, getattr(self, "name", ""))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(params={self.params!r}, dt={self.dt!r})"
 
     # --- dynamics -------------------------------------------------------------------------
 
@@ -257,9 +305,16 @@ class System(abc.ABC):
 
     # --- helpers for subclasses -----------------------------------------------------------
 
-    @classmethod
-    def signal_names(cls) -> tuple[str, ...]:
-        return tuple(s.name for s in cls.signals)
+    def signal_names(self) -> tuple[str, ...]:
+        """The names of :attr:`signals`, in order."""
+        return tuple(s.name for s in self.signals)
+
+
+def _check_dt(dt: Any, name: str) -> float:
+    ok = isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0
+    if not ok:
+        raise ConfigError(f"dt = {dt!r} ({name or 'system'}): expected a positive number")
+    return float(dt)
 
 
 ControllerFactory = Callable[[System], Controller]

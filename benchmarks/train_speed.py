@@ -34,6 +34,7 @@ from adversarial.policies import (  # noqa: E402
     Defender,
     DefenderController,
 )
+from adversarial.registry import make_system  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
 from stl.spec import load_spec  # noqa: E402
 
@@ -99,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     cls = _plugin(args.plugin)
-    system = cls()
-    spec = load_spec(cls.default_spec)
+    system = make_system(cls)
+    spec = load_spec(system.default_spec)
     device = torch.device(args.device)
     rows = []
     for batch in args.batches:

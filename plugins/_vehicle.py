@@ -64,12 +64,12 @@ def leaky_clamp(x: torch.Tensor, low: float, high: float, leak: float = 1.0) -> 
         >>> y.tolist(), x.grad.tolist()
         ([0.0, 0.5, 1.0], [0.5, 1.0, 0.5])
     """
-    hard = x.clamp(low, high)
-    if leak == 0.0:
-        return hard
+    # The gradient is built here, never taken from torch's clamp: what clamp passes back at
+    # exactly x == low or x == high changed between torch versions (2.13 -> 2.14).
+    hard = x.detach().clamp(low, high)
     inside = (x >= low) & (x <= high)
-    # Outside the box: the value is the clamped one, the gradient is leak * dx.
-    return torch.where(inside, x, hard.detach() + leak * (x - x.detach()))
+    # Inside (bounds included): x itself. Outside: the clamped value, with gradient leak * dx.
+    return torch.where(inside, x, hard + leak * (x - x.detach()))
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -58,7 +58,8 @@ from adversarial.system import (
     Signal,
     System,
 )
-from plugins._vehicle import (
+
+from ._vehicle import (
     CarModel,
     follower_can_keep_gap,
     lag_follower_gap_range,
@@ -69,14 +70,13 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "ConstantTimeHeadway", "LagFollower", "PID", "Platoon", "ScriptedLeader",
+    "ConstantTimeHeadway", "LagFollower", "PID", "Platoon", "PlatoonParams", "ScriptedLeader",
 ]
 
 #: The spec shipped with the plugin (found from the source tree, so editable installs work).
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon.stl"
 
 GAP_MIN, GAP_MAX = 2.0, 10.0
-_DEFAULT_PARAMS = {"nu": 0.01, "g": 9.81, "v_max": 37.0, "clamp_leak": 1.0}
 # Slack of the certificates [m]: a state is LOST only if every follower leaves the band by more
 # than this, VIABLE only if the strategy stays inside with this margin (absorbs round-off).
 _CERT_TOL = 1e-6
@@ -85,18 +85,42 @@ _PREFIX = ((0.0, 0),) + tuple((a, n) for a in (-5.0, 0.0981, 5.0) for n in (1, 3
 _OFFSET_FRACTIONS = (0.0, -1.0, -0.8, -0.6, -0.4, -0.2, -0.1, 0.25, 0.5)  # of beta (< 0) or alpha (> 0)
 
 
-@dataclass
+@dataclass(frozen=True)
+class PlatoonParams:
+    """Physical constants of the platoon (both cars are identical; see :class:`CarModel`).
+
+    Set them with ``advtrain --system nu=0.02``, a ``[system]`` table in the TOML config, or
+    ``Platoon(params={"nu": 0.02})``.
+
+    Raises:
+        ValueError: a value outside its range (the CLIs show it as one line, exit 2).
+    """
+
+    nu: float = field(default=0.01, metadata={"doc": "rolling-friction coefficient", "unit": "1"})
+    g: float = field(default=9.81, metadata={"doc": "gravity", "unit": "m/s^2"})
+    v_max: float = field(default=37.0, metadata={"doc": "top speed of both cars", "unit": "m/s"})
+    clamp_leak: float = field(default=1.0, metadata={
+        "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
+               "see plugins._vehicle.leaky_clamp)"})
+
+    def __post_init__(self) -> None:
+        checks = (("nu", 0 <= self.nu < 1, "in [0, 1)"), ("g", 0 < self.g < 1e3, "in (0, 1000)"),
+                  ("v_max", 0 < self.v_max < 1e3, "in (0, 1000) m/s"),
+                  ("clamp_leak", 0 <= self.clamp_leak <= 1, "in [0, 1]"))
+        for key, ok, what in checks:
+            if not ok:  # NaN fails every comparison, so it lands here too
+                raise ValueError(f"{key} = {getattr(self, key)!r}: expected a number {what}")
+
+
 class Platoon(System):
     """Two cars on a line; the follower keeps ``2 <= x_l - x_f <= 10`` m against its leader.
 
     Args:
-        dt: step length [s] (paper: 0.05).
-        params: physical constants, any of ``nu`` (rolling friction, 0.01), ``g`` (9.81 m/s^2),
-            ``v_max`` (37 m/s) and ``clamp_leak`` (gradient factor of the clamps outside their
-            bounds, 1 = straight-through; see :func:`plugins._vehicle.leaky_clamp`).
+        params: the physical constants, :class:`PlatoonParams` (or a mapping of its fields).
+        dt: step length [s] (default 0.05, the paper's).
 
     Raises:
-        ValueError: an unknown parameter name or a non-positive ``dt``.
+        ConfigError: an unknown parameter, a value out of range, or a non-positive ``dt``.
     """
 
     name = "platoon"
@@ -114,13 +138,18 @@ class Platoon(System):
     attacker_obs = ("v_l", "v_f", "d")
     noise_dim = 2
     default_spec = SPEC_PATH
+    dt = 0.05
+    Params = PlatoonParams
+    # The networks see (v_l, v_f, d) and act in m/s^2 whatever the constants: a defender trained
+    # with one friction or top speed can be evaluated under another.
+    evaluation_params = ("nu", "g", "v_max")
     # The paper's recipe (Appendix B); see docs/platoon.md for what else helps.
     # The paper's settings (dt, h, step ratio, network sizes, noise) with the recipe that makes the
     # attacker strong and the defender robust on this system (docs/training.md, "platoon"):
     # a horizon curriculum 40 -> 100 steps (full throttle needs ~4 s to show), and a defender
     # trained against the worst of the attacker and the three worst-case scripted leaders.
     default_hparams = {
-        "dt": 0.05, "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
         "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
@@ -128,20 +157,12 @@ class Platoon(System):
         "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
 
-    def __post_init__(self) -> None:
-        unknown = sorted(set(self.params) - set(_DEFAULT_PARAMS))
-        if unknown:
-            raise ValueError(f"Platoon: unknown parameter(s) {unknown}; known: {sorted(_DEFAULT_PARAMS)}")
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise ValueError(f"Platoon: dt must be a positive number, got {self.dt!r}")
-        self.params = {**_DEFAULT_PARAMS, **{k: float(v) for k, v in self.params.items()}}
-
     @property
     def car(self) -> CarModel:
         """Both cars' limits and friction (they are identical cars)."""
         low, high = self.defender_action.low[0], self.defender_action.high[0]
-        return CarModel(a_min=low, a_max=high, v_max=self.params["v_max"], nu=self.params["nu"],
-                        g=self.params["g"], leak=self.params["clamp_leak"])
+        p = self.params
+        return CarModel(a_min=low, a_max=high, v_max=p.v_max, nu=p.nu, g=p.g, leak=p.clamp_leak)
 
     # --- dynamics -------------------------------------------------------------------------
 

@@ -10,7 +10,8 @@ from adversarial.errors import ConfigError
 
 def test_defaults_are_the_papers():
     cfg = TrainConfig()
-    assert (cfg.dt, cfg.H, cfg.h, cfg.attacker_steps, cfg.defender_steps) == (0.05, 40, 10, 1, 2)
+    assert (cfg.H, cfg.h, cfg.attacker_steps, cfg.defender_steps) == (40, 10, 1, 2)
+    assert cfg.dt is None  # the plugin's sampling period (the platoon's is the paper's 0.05)
     assert cfg.attacker_hidden == (10,) and cfg.defender_hidden == (10, 10)
     assert (cfg.H_test, cfg.n_test, cfg.dtype, cfg.semantics) == (200, 1000, "float32", "exact")
 
@@ -84,7 +85,7 @@ def test_schedules():
 
 def test_to_dict_round_trips():
     cfg = resolve_config(overrides=["defender_hidden=4,4", "scripted_envs=a"])
-    assert resolve_config(plugin_defaults=cfg.to_dict()) == cfg
+    assert resolve_config(recorded=cfg.to_dict()) == cfg
     assert cfg.replace(H=12).H == 12
     with pytest.raises(ConfigError, match="did you mean 'H'"):
         cfg.replace(HH=1)

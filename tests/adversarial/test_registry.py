@@ -53,8 +53,10 @@ def test_loading_a_broken_plugin_names_the_exception(fake_entry_points):
 
 
 def test_unknown_plugin_lists_the_available_ones(fake_entry_points):
+    # Only plugins that load are offered; the broken one is named as broken.
     with pytest.raises(PluginError, match=r"unknown plugin 'toy_e'; did you mean 'toy_ep'\? "
-                                          r"\(available: broken, toy_ep\)"):
+                                          r"\(available: toy_ep; broken, failing to import: "
+                                          r"broken \(ModuleNotFoundError\)\)"):
         load_plugin("toy_e")
 
 
@@ -67,5 +69,5 @@ def test_register_overrides_and_rejects_non_systems(fake_entry_points, registere
 
 
 def test_make_system_sets_dt():
-    assert make_system(DoubleIntegrator, 0.1).dt == 0.1
+    assert make_system(DoubleIntegrator, dt=0.1).dt == 0.1
     assert make_system(DoubleIntegrator).dt == 0.05

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from adversarial.errors import ConfigError
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller
 from plugins._vehicle import CarModel, follower_can_keep_gap, leaky_clamp, run_accelerations
@@ -87,8 +88,13 @@ def test_sampling_is_seeded_and_in_range(system: Platoon) -> None:
 def test_bad_arguments_are_reported(system: Platoon) -> None:
     with pytest.raises(ValueError, match="split"):
         system.sample_initial(2, torch.Generator(), "valid")
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ConfigError, match=r"unknown platoon system parameter 'mu' "
+                                          r"\(known: nu, g, v_max, clamp_leak\)"):
         Platoon(params={"mu": 0.1})
+    with pytest.raises(ConfigError, match=r"v_max = -1.0: expected a number in \(0, 1000\)"):
+        Platoon(params={"v_max": "-1"})
+    with pytest.raises(ConfigError, match=r"dt = 0 \(platoon\): expected a positive number"):
+        Platoon(dt=0)
     with pytest.raises(ValueError, match="profile"):
         ScriptedLeader("zigzag", 0.05)
 
