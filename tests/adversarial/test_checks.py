@@ -67,7 +67,8 @@ class _BadBox(DoubleIntegrator):
     (_Unseeded, r"differs for the same generator seed"),
     (_MissingSignal, r"signal_values lacks \['v'\]"),
     (_NoBaseline, r"at least one classical controller"),
-    (_BadBox, r"baseline 'pd' action at step 0 has shape \[8, 1\], expected \[8, 2\]"),
+    # The second action component is declared but never used by step: caught before the baseline.
+    (_BadBox, r"gradient of step with respect to u_a\[:, 1\] \('b'\) is zero for all 8 probe"),
 ])
 def test_breaches_are_reported(cls, match):
     with pytest.raises(SystemCheckError, match=match):
