@@ -9,12 +9,14 @@ Example:
 """
 
 from stl.errors import SpecError, STLError, STLSyntaxError, TraceError, UnknownNameError
+from stl.online import Monitor
 from stl.parser import parse
 from stl.spec import Requirement, Spec, parse_spec
 from stl.syntax import Formula
 
 __all__ = [
     "Formula",
+    "Monitor",
     "Requirement",
     "STLError",
     "STLSyntaxError",
