@@ -51,6 +51,7 @@ __all__ = [
     "sliding_max",
     "sliding_min",
     "time_tolerance",
+    "uniform_window",
     "until_unbounded",
     "window_bounds",
 ]
@@ -235,6 +236,55 @@ def sample_window(time: np.ndarray, a: float, b: float, past: bool) -> tuple[int
     return (ka, kb) if ok else None
 
 
+def uniform_window(n: int, dt: float, a: float, b: float, past: bool) -> tuple[int, int] | None:
+    """:func:`sample_window` for the time stamps ``np.arange(n) * dt``, usually in O(1).
+
+    With ``time[i] = fl(i * dt)`` the decision ``time[j] >= (time[i] + a) - eps`` (and the three
+    others of ``docs/semantics.md``) is the sign of the real number ``(j - i) * dt - a + eps`` up
+    to a few roundings of numbers no larger than ``M = n * dt + |a| + |b|``, whatever ``i``. When
+    that number is farther from zero than a bound on those roundings at the two offsets that
+    decide each side, every sample's window has the offsets of the guess; otherwise (a window
+    edge within round-off of a sample) this falls back to :func:`sample_window`'s O(T) check.
+    The answer is always the one :func:`sample_window` gives.
+
+    Example:
+        >>> uniform_window(10, 0.1, 0.2, 0.5, past=False)
+        (2, 5)
+        >>> uniform_window(10, 0.1, 0.2, 0.5, past=True) == sample_window(np.arange(10) * 0.1, 0.2, 0.5, True)
+        True
+    """
+    if n < 2:
+        return None
+    t_last = float((n - 1) * dt)
+    eps = _RTOL * t_last  # time_tolerance of arange(n) * dt
+    # fl((n - 1) * dt) may differ from the stamps' own estimate of dt by round-off: same guess
+    # as sample_window, from the same float operations.
+    step = t_last / (n - 1)
+    ka = _clip_int(math.ceil((a - eps) / step), 0, n)
+    kb = n - 1 if math.isinf(b) else _clip_int(math.floor((b + eps) / step), -1, n - 1)
+    finite_b = 0.0 if math.isinf(b) else abs(b)
+    margin = 16 * 2.0**-53 * (t_last + dt + abs(a) + finite_b + eps) + 4 * 2.0**-1074
+
+    def sign_ok(value: float, positive: bool) -> bool:
+        return value > margin if positive else value < -margin
+
+    # Future lower / past upper side: j = i +- d is inside iff d * dt - a + eps >= 0, for d >= ka.
+    # Future upper / past lower side: inside iff b + eps - d * dt >= 0, for d <= kb.
+    ok = True
+    if ka <= n - 1:
+        ok = sign_ok(ka * dt - a + eps, True)
+    if ok and 1 <= ka <= n:
+        ok = sign_ok((ka - 1) * dt - a + eps, False)
+    if ok and not math.isinf(b):
+        if 0 <= kb <= n - 1:
+            ok = sign_ok(b + eps - kb * dt, True)
+        if ok and kb + 1 <= n - 1:
+            ok = sign_ok(b + eps - (kb + 1) * dt, False)
+    if ok:
+        return ka, kb
+    return sample_window(np.arange(n, dtype=np.float64) * dt, a, b, past)
+
+
 def _clip_int(value: float, lo: int, hi: int) -> int:
     return int(min(max(value, lo), hi))
 
@@ -337,7 +387,69 @@ def sliding_offsets(x: np.ndarray, c: int, e: int, op, fill: float) -> np.ndarra
         return _shift(np.flip(op.accumulate(np.flip(x, -1), axis=-1), -1), c, fill)
     if e <= 0 and c == -(n - 1):  # from the start of the trace: a prefix scan
         return _shift(op.accumulate(x, axis=-1), e, fill)
+    if w.bit_length() - 1 <= _DOUBLING_MAX_LEVELS:
+        return _doubling(x, c, e, op, fill)
     return _van_herk(x, c, w, op, fill)
+
+
+# Up to 2**16-sample windows, log2(w) vectorised passes of `op` beat van Herk's two sequential
+# `accumulate` scans (measured: 5 ms against 14 ms at w = 21 on 1e6 samples, 13 ms against
+# 14 ms at w = 1e5); beyond, van Herk's constant cost wins.
+_DOUBLING_MAX_LEVELS = 16
+_CHUNK = 1 << 14
+
+
+def _doubling(x: np.ndarray, c: int, e: int, op, fill: float) -> np.ndarray:
+    """Fixed-width sliding reduce by doubling, without padding.
+
+    Level ``k`` holds ``op`` over every run of ``2**k`` consecutive samples (each level one
+    vectorised pass, written into one of two reused buffers). A window of ``w`` samples with
+    ``2**k <= w < 2**(k+1)`` is ``op`` of the two (overlapping) level-``k`` runs that start and end
+    with it; ``min``/``max`` are idempotent, so the overlap is harmless. Only windows inside the
+    trace go through the levels; those clipped by its start (end) are read off one prefix
+    (suffix) scan of the few samples they cover. The trace is cut into chunks that stay in
+    the cache through all levels (2.5x faster than whole-trace passes at 1e6 samples).
+    """
+    n = x.shape[-1]
+    w = e - c + 1
+    out = np.empty(x.shape, dtype=x.dtype)
+    i0, i1 = max(0, -c), min(n - 1, n - 1 - e)  # windows i0 .. i1 lie inside the trace
+    if i0 <= i1:
+        k = w.bit_length() - 1
+        span = 1 << k
+        rows = math.prod(x.shape[:-1])
+        # Chunks of about _CHUNK elements keep every level in the cache: each chunk of `size`
+        # windows reads size + w - 1 samples, so chunks are at least 2w wide.
+        size = min(i1 - i0 + 1, max(2 * w, _CHUNK // max(rows, 1)))
+        bufs = [np.empty(x.shape[:-1] + (size + w - 1,), dtype=x.dtype) for _ in range(min(k, 2))]
+        for q in range(i0, i1 + 1, size):
+            cnt = min(size, i1 + 1 - q)
+            cur = x[..., q + c : q + c + cnt + w - 1]
+            m = cur.shape[-1]
+            for j in range(k):
+                h = 1 << j
+                nxt = bufs[j & 1]
+                op(cur[..., : m - h], cur[..., h:m], out=nxt[..., : m - h])
+                cur, m = nxt, m - h
+            op(cur[..., :cnt], cur[..., w - span : w - span + cnt], out=out[..., q : q + cnt])
+    left = min(i0, n)  # windows 0 .. left-1 start before the trace: prefix scan
+    if left > 0:
+        ia = min(max(0, -e), left)  # ... and those before ia end before it too (empty)
+        out[..., :ia] = fill
+        if ia < left:
+            prefix = op.accumulate(x[..., : min(left - 1 + e, n - 1) + 1], axis=-1)
+            ib = max(ia, min(left, n - e))  # from ib on the window reaches the end as well
+            out[..., ia:ib] = prefix[..., ia + e : ib + e]
+            out[..., ib:left] = prefix[..., -1:]
+    r = max(i1 + 1, i0)  # windows r .. n-1 run past the end of the trace: suffix scan
+    if r < n:
+        stop = max(r, min(n, n - c))  # from stop on the window starts after the trace (empty)
+        if r < stop:
+            tail = x[..., r + c :]
+            suffix = np.flip(op.accumulate(np.flip(tail, -1), axis=-1), -1)
+            out[..., r:stop] = suffix[..., : stop - r]
+        out[..., stop:] = fill
+    return out
 
 
 def _shift(x: np.ndarray, c: int, fill: float) -> np.ndarray:

@@ -75,15 +75,17 @@ def robustness(
     used = formula.signals
     arrays = _signal_arrays(formula, signals, used)
     n = _trace_length(arrays, signals, time)
-    t = _time_stamps(time, dt, n)
+    t, step = W.check_time(time, dt, n)
     try:
         batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrays.values()))
     except ValueError:
         shapes = ", ".join(f"{k}: {list(v.shape)}" for k, v in arrays.items())
         raise TraceError(f"signal batch shapes do not broadcast together ({shapes})") from None
-    ctx = _Context(arrays, t)
+    ctx = _Context(arrays, n, t, step)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         out = ctx.eval(formula)
+    if out.shape == batch + (n,) and out.dtype == np.float64 and ctx.owns(out):
+        return out
     return np.array(np.broadcast_to(out, batch + (n,)), dtype=np.float64)
 
 
@@ -135,11 +137,6 @@ def _trace_length(arrays: dict[str, np.ndarray], signals: Mapping[str, Any], tim
     return n
 
 
-def _time_stamps(time: Any, dt: float | None, n: int) -> np.ndarray:
-    t, step = W.check_time(time, dt, n)
-    return np.arange(n, dtype=np.float64) * step if t is None else t
-
-
 # ---------------------------------------------------------------------------------------------
 # Evaluation: one function per node type
 # ---------------------------------------------------------------------------------------------
@@ -148,11 +145,32 @@ def _time_stamps(time: Any, dt: float | None, n: int) -> np.ndarray:
 class _Context:
     """Signals, time and the memo of one evaluation; ``eval`` dispatches on the node type."""
 
-    def __init__(self, signals: dict[str, np.ndarray], time: np.ndarray) -> None:
+    def __init__(
+        self, signals: dict[str, np.ndarray], n: int, time: np.ndarray | None, dt: float | None
+    ) -> None:
         self.signals = signals
-        self.time = time
-        self.n = time.shape[0]
+        self.n = n
+        self._time = time
+        self.dt = dt  # the period when time is uniform by construction (time=None)
         self.memo: dict[S.Node, np.ndarray] = {}
+
+    @property
+    def time(self) -> np.ndarray:
+        """The time stamps, built only when a window needs them (not for uniform offsets)."""
+        if self._time is None:
+            assert self.dt is not None
+            self._time = np.arange(self.n, dtype=np.float64) * self.dt
+        return self._time
+
+    def owns(self, out: np.ndarray) -> bool:
+        """True if ``out`` shares no memory with the caller's signals (it may be returned)."""
+        return out.flags.owndata and not any(out is a for a in self.signals.values())
+
+    def offsets(self, interval: S.Interval, past: bool) -> tuple[int, int] | None:
+        """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) for ``dt`` traces."""
+        if self.dt is not None:
+            return W.uniform_window(self.n, self.dt, interval.lo, interval.hi, past)
+        return W.sample_window(self.time, interval.lo, interval.hi, past)
 
     def eval(self, node: S.Node) -> np.ndarray:
         out = self.memo.get(node)
@@ -171,7 +189,7 @@ class _Context:
 
     def windowed(self, x: np.ndarray, interval: S.Interval, past: bool, op, fill: float):
         """Windowed reduce of ``x`` over the window ``interval`` of every sample."""
-        offsets = W.sample_window(self.time, interval.lo, interval.hi, past)
+        offsets = self.offsets(interval, past)
         if offsets is not None:
             ka, kb = offsets
             c, e = (-kb, -ka) if past else (ka, kb)
@@ -227,7 +245,7 @@ def _until(ctx: _Context, node: S.Until) -> np.ndarray:
     phi, psi = np.broadcast_arrays(ctx.signal(node.left), ctx.signal(node.right))
     iv = node.interval
     unbounded = W.until_unbounded(phi, psi)
-    offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=False)
+    offsets = ctx.offsets(iv, past=False)
     if offsets is not None:
         ka, kb = offsets
         before = W.sliding_offsets(phi, 0, ka - 1, np.minimum, math.inf)
@@ -247,7 +265,7 @@ def _since(ctx: _Context, node: S.Since) -> np.ndarray:
     phi, psi = np.broadcast_arrays(ctx.signal(node.left), ctx.signal(node.right))
     iv = node.interval
     unbounded = W.since_unbounded(phi, psi)
-    offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=True)
+    offsets = ctx.offsets(iv, past=True)
     if offsets is not None:
         ka, kb = offsets
         after = W.sliding_offsets(phi, -ka + 1, 0, np.minimum, math.inf)

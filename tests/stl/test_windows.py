@@ -72,6 +72,27 @@ def test_sliding_offsets(n, c, width, seed):
         np.testing.assert_array_equal(W.sliding_offsets(x, c, e, op, fill), _naive(x, lo, hi, op, fill))
 
 
+@pytest.mark.parametrize("chunk", [1, 7, 64])
+def test_doubling_chunks(monkeypatch, chunk):
+    """Chunked doubling (tiny chunks here) equals the naive windows, clipped at both ends."""
+    monkeypatch.setattr(W, "_CHUNK", chunk)
+    rng = np.random.default_rng(chunk)
+    for n, c, e in [(200, 0, 20), (200, -50, 0), (200, -7, 13), (150, 3, 40), (90, -100, 100)]:
+        x = rng.integers(-9, 9, size=(3, n)).astype(np.float64)
+        idx = np.arange(n)
+        lo, hi = np.clip(idx + c, 0, n), np.clip(idx + e, -1, n - 1)
+        for op, fill in ((np.minimum, math.inf), (np.maximum, -math.inf)):
+            got = W._doubling(x, c, e, op, fill)
+            np.testing.assert_array_equal(got, _naive(x, lo, hi, op, fill))
+
+
+def test_wide_windows_use_van_herk():
+    x = np.random.default_rng(0).normal(size=(1, 70_000))
+    got = W.sliding_offsets(x, 0, 66_000, np.minimum, math.inf)
+    assert got[0, 0] == x[0, :66_001].min() and got[0, -1] == x[0, -1]
+    np.testing.assert_array_equal(got, W._van_herk(x, 0, 66_001, np.minimum, math.inf))
+
+
 def test_sparse_table_direct():
     """Windows that are not constant offsets, with lengths at every power-of-two boundary."""
     rng = np.random.default_rng(3)
@@ -141,6 +162,22 @@ def test_sample_window_is_exact(time, a, width, past):
     for i in range(n):
         members = reference.window(list(time), i, S.Interval(a, b), past)
         assert list(range(lo[i], hi[i] + 1)) == members
+
+
+_dt = st.sampled_from([1.0, 0.1, 0.05, 1 / 3, 0.01, 2.5, 1e-3, 7.0])
+
+
+@SETTINGS
+@given(st.integers(1, 300), _dt, st.integers(0, 305), st.integers(0, 305),
+       st.sampled_from([0.0, 1.0, -1.0, 1 - 1e-7, -(1 - 1e-7), 0.5]), st.booleans(), st.booleans())
+def test_uniform_window_equals_sample_window(n, dt, ka, kb, nudge, unbounded, past):
+    """The O(1) proof for arange(n) * dt never disagrees with the O(T) check, even with window
+    edges exactly at, or within round-off of, the tolerance around a sample."""
+    eps = 1e-9 * (n - 1) * dt
+    a = max(0.0, ka * dt + nudge * eps)
+    b = math.inf if unbounded else max(a, kb * dt - nudge * eps)
+    expected = W.sample_window(np.arange(n) * dt, a, b, past)
+    assert W.uniform_window(n, dt, a, b, past) == expected
 
 
 def test_uniform_time_uses_closed_form():
