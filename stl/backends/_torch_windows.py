@@ -256,19 +256,6 @@ def logaddexp(a: Tensor, b: Tensor) -> Tensor:
     return restore_inf(torch.logaddexp(a.clamp(-m, m), b.clamp(-m, m)), m)
 
 
-def exact_min_combine(x: Elem, y: Elem) -> Elem:
-    """Min with a tie count, so that the gradient is split evenly among all tied samples."""
-    v1, c1 = x
-    v2, c2 = y
-    lt, gt = v1 < v2, v1 > v2
-    w2 = c2 / (c1 + c2)
-    # On a tie v1 + w2 * (v2 - v1) equals v1 exactly but sends the weights c1:c2 to the two blocks.
-    tie = torch.where(torch.isfinite(v1), v1 + w2 * (v2 - v1), v1)
-    v = torch.where(lt, v1, torch.where(gt, v2, tie))
-    c = torch.where(lt, c1, torch.where(gt, c2, c1 + c2))
-    return v, c
-
-
 def _unfold_min(x: Tensor, s: int, e: int) -> Tensor:
     T = x.shape[-1]
     s, e = max(s, -(T - 1)), min(e, T - 1)
@@ -287,18 +274,170 @@ def _unfold_min(x: Tensor, s: int, e: int) -> Tensor:
 
 
 def exact_window_min(x: Tensor, win: Window) -> Tensor:
-    """Exact windowed min (+inf on an empty window); ties share the gradient evenly."""
+    """Exact windowed min (+inf on an empty window); ties share the gradient evenly.
+
+    Example:
+        >>> x = torch.tensor([1.0, 0.0, 0.0, 2.0], requires_grad=True)
+        >>> y = exact_window_min(x, uniform_window(4, 1.0, 0.0, 2.0, False))
+        >>> y.tolist()
+        [0.0, 0.0, 0.0, 2.0]
+        >>> y[0].backward(); x.grad.tolist()
+        [0.0, 0.5, 0.5, 0.0]
+    """
     if win.offsets is not None:
         s, e = win.offsets
         if s <= e and s <= win.T - 1 and e >= -(win.T - 1):
             width = min(e, win.T - 1) - max(s, -(win.T - 1)) + 1
-            # unfold + amin is the fastest forward, but its backward (tie masks of B*T*width
-            # elements) is slower than the doubling table's except for narrow windows.
+            # unfold + amin is the fastest forward, and for narrow windows its backward (tie
+            # masks of B*T*width elements) is as fast as the doubling table's.
             differentiable = x.requires_grad and torch.is_grad_enabled()
             if width <= (_UNFOLD_MAX_GRAD if differentiable else _UNFOLD_MAX):
                 return _unfold_min(x, s, e)  # amin splits the gradient evenly on ties
-    count = torch.ones_like(x).detach()
-    return reduce_window((x, count), exact_min_combine, (_INF, 1.0), win)[0]
+    return _WindowMin.apply(x, win)
+
+
+class _Plan:
+    """How every window of ``win`` is cut into disjoint blocks of a doubling table.
+
+    The table is built on ``x`` padded with ``pad_l`` / ``pad_r`` copies of ``+inf`` after
+    trimming it to ``x[first : last + 1]``; level ``k`` holds the min of every run of ``2**k``
+    padded samples. Each ``(k, where)`` of ``blocks`` is one binary digit of the window lengths:
+    ``where`` is an offset (window ``i`` takes the level-``k`` run starting at ``offset + i``:
+    uniform windows) or ``(index, take)`` tensors (run ``index[i]``, taken where ``take[i]``).
+    """
+
+    def __init__(self, x: Tensor, win: Window) -> None:
+        T = win.T
+        self.first, self.last, self.pad_l, self.pad_r = 0, T - 1, 0, 0
+        self.blocks: list[tuple[int, object]] = []
+        if win.offsets is not None:
+            s, e = win.offsets
+            s, e = max(s, -(T - 1)), min(e, T - 1)
+            if s > e or s > T - 1 or e < -(T - 1):
+                self.depth = 0
+                return  # every window empty
+            length = e - s + 1
+            self.pad_l, self.pad_r = max(0, -s), max(0, e)
+            self.first, self.last = max(0, s), min(T - 1, T - 1 + e)
+            off = s + self.pad_l - self.first
+            for k in range(length.bit_length() - 1, -1, -1):
+                if (length >> k) & 1:
+                    self.blocks.append((k, off))
+                    off += 1 << k
+            self.depth = length.bit_length()
+            return
+        self.depth = max(win.max_length, 1).bit_length()
+        pos = win.lo.copy()
+        for k in range(self.depth - 1, -1, -1):
+            take = (win.length >> k) & 1 == 1
+            if not take.any():
+                continue
+            idx = torch.as_tensor(np.clip(np.where(take, pos, 0), 0, T - (1 << k))).to(x.device)
+            mask = None if take.all() else torch.as_tensor(take).to(x.device)
+            self.blocks.append((k, (idx, mask)))
+            pos = pos + (take.astype(np.int64) << k)
+
+    def padded(self, x: Tensor) -> Tensor:
+        core = x[..., self.first : self.last + 1]
+        if not (self.pad_l or self.pad_r):
+            return core
+        return torch.nn.functional.pad(core, (self.pad_l, self.pad_r), value=_INF)
+
+    def block(self, level: Tensor, where, T: int) -> Tensor:
+        if isinstance(where, int):
+            return level[..., where : where + T]
+        return level.index_select(-1, where[0])
+
+
+class _WindowMin(torch.autograd.Function):
+    """Windowed min with a hand-written backward through the doubling table.
+
+    Forward: the table of plain mins, no counts, no autograd graph. Backward: each window's
+    gradient ``g[i]`` is shared by the ``count[i]`` samples of the window equal to its min, so
+    every tied sample receives ``g[i] / count[i]`` (the even split of ``docs/semantics.md``).
+    A block of the table can only be reached by windows whose min equals the block's min, so a
+    single weight per block carries it down: a run passes its weight to each half whose min is
+    its own. Counts go up the same table. Time and memory O(B T log w), like the forward.
+    """
+
+    @staticmethod
+    def forward(ctx, x: Tensor, win: Window) -> Tensor:  # noqa: D102
+        plan = _Plan(x, win)
+        T = win.T
+        out = x.new_full(x.shape, _INF)
+        levels = [plan.padded(x)] if plan.blocks else []
+        for k in range(1, plan.depth):
+            prev, h = levels[-1], 1 << (k - 1)
+            levels.append(torch.minimum(prev[..., :-h], prev[..., h:]))
+        for k, where in plan.blocks:
+            blk = plan.block(levels[k], where, T)
+            new = torch.minimum(out, blk)
+            if isinstance(where, int) or where[1] is None:
+                out = new
+            else:
+                out = torch.where(where[1], new, out)
+        ctx.plan, ctx.T, ctx.x_shape = plan, T, x.shape
+        ctx.save_for_backward(out, *levels)
+        return out
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: Tensor):  # noqa: D102
+        out, *levels = ctx.saved_tensors
+        plan, T = ctx.plan, ctx.T
+        grad_x = grad.new_zeros(ctx.x_shape)
+        if not plan.blocks:
+            return grad_x, None
+        # Masks of the table, as floats (comparisons written into float tensors, no casts):
+        # whether each half of a run holds the run's min (both do on a tie).
+        halves = []
+        for k in range(1, len(levels)):
+            h = 1 << (k - 1)
+            child = levels[k - 1]
+            a, b = child[..., :-h], child[..., h:]
+            halves.append((torch.le(a, b, out=torch.empty_like(a)), torch.le(b, a, out=torch.empty_like(a))))
+        # Counts of samples equal to each run's min (padding counts 0).
+        c = torch.zeros_like(levels[0])
+        n_core = plan.last - plan.first + 1
+        c[..., plan.pad_l : plan.pad_l + n_core] = 1.0
+        counts = [c]
+        for k, (left, right) in enumerate(halves, start=1):
+            h = 1 << (k - 1)
+            counts.append(torch.addcmul(counts[-1][..., :-h] * left, counts[-1][..., h:], right))
+        hits = []
+        total = torch.zeros_like(out)
+        for k, where in plan.blocks:
+            blk = plan.block(levels[k], where, T)
+            hit = torch.eq(blk, out, out=torch.empty_like(out))
+            if not (isinstance(where, int) or where[1] is None):
+                hit *= where[1]
+            hits.append(hit)
+            total.addcmul_(hit, plan.block(counts[k], where, T))
+        share = grad / total.clamp(min=1.0)  # total = 0 only for an empty window: no gradient
+        # Weights from the top level down: a level's weights are its parents' (through the
+        # masks) plus the windows' own blocks at that level.
+        digits = dict(zip((k for k, _ in plan.blocks), zip(plan.blocks, hits)))
+        w = None
+        for k in range(len(levels) - 1, -1, -1):
+            if w is None:
+                below = torch.zeros_like(levels[k])
+            else:
+                h = 1 << k
+                left, right = halves[k]
+                below = torch.empty_like(levels[k])
+                torch.mul(w, left, out=below[..., :-h])
+                below[..., -h:] = 0.0
+                below[..., h:].addcmul_(w, right)
+            if k in digits:
+                (_, where), hit = digits[k]
+                if isinstance(where, int):
+                    below[..., where : where + T].addcmul_(share, hit)
+                else:
+                    below.index_add_(-1, where[0], share * hit)
+            w = below
+        weights = [w]
+        grad_x[..., plan.first : plan.last + 1] = weights[0][..., plan.pad_l : plan.pad_l + n_core]
+        return grad_x, None
 
 
 def window_lse(x: Tensor, win: Window) -> Tensor:

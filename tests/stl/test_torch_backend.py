@@ -123,6 +123,53 @@ def test_exact_gradient_splits_ties_evenly():
     np.testing.assert_allclose(x.grad.numpy(), [0, 1 / 3, 1 / 3, 0, 1 / 3])
 
 
+def _naive_window_min_grad(x: np.ndarray, lo, hi, g: np.ndarray) -> np.ndarray:
+    """Each window's gradient split evenly among the window's samples equal to its min."""
+    out = np.zeros_like(x)
+    for idx in np.ndindex(x.shape[:-1]):
+        for i in range(x.shape[-1]):
+            if lo[i] > hi[i]:
+                continue
+            seg = x[idx][lo[i] : hi[i] + 1]
+            tied = np.flatnonzero(seg == seg.min()) + lo[i]
+            out[idx][tied] += g[idx][i] / len(tied)
+    return out
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+@pytest.mark.parametrize("a, b", [(0, 2), (0, 37), (3, 9), (0, math.inf), (40, 50)])
+def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b):
+    """The custom backward of wide windows (no unfold) against a per-window loop, on many ties."""
+    from stl.backends import _torch_windows as TW
+
+    rng = np.random.default_rng(7)
+    n = 45
+    time = np.arange(n) * 1.0 if uniform else np.cumsum(rng.choice([0.5, 1.0, 1.5], n))
+    x = rng.integers(-2, 3, size=(2, 3, n)).astype(np.float64)
+    x[0, 0, 5:9] = math.inf  # infinite ties share like finite ones
+    g = rng.normal(size=x.shape)
+    for past in (False, True):
+        win = TW.time_window(time, a, b, past)
+        assert (win.offsets is not None) or not uniform
+        xt = torch.tensor(x, requires_grad=True)
+        out = TW._WindowMin.apply(xt, win)
+        lo, hi = TW.window_bounds(time, a, b, past)
+        want = np.array([[[x[p, q, lo[i] : hi[i] + 1].min() if lo[i] <= hi[i] else math.inf
+                           for i in range(n)] for q in range(3)] for p in range(2)])
+        np.testing.assert_array_equal(out.detach().numpy(), want)
+        out.backward(torch.tensor(g))
+        np.testing.assert_allclose(xt.grad.numpy(), _naive_window_min_grad(x, lo, hi, g), atol=1e-12)
+
+
+def test_window_min_gradcheck():
+    from stl.backends import _torch_windows as TW
+
+    x = torch.randn(2, 30, dtype=torch.float64, requires_grad=True)
+    for win in (TW.uniform_window(30, 1.0, 0.0, 20.0, False),
+                TW.time_window(np.cumsum(np.linspace(0.5, 1.5, 30)), 0.0, 9.0, True)):
+        assert torch.autograd.gradcheck(lambda v, w=win: TW._WindowMin.apply(v, w), (x,))
+
+
 @settings(deadline=None, suppress_health_check=list(HealthCheck), max_examples=40)
 @given(formulas(max_leaves=4, constants=False), st.integers(0, 2**32 - 1), st.booleans())
 def test_exact_gradient_matches_finite_differences(phi, seed, uniform):
