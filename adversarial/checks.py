@@ -78,10 +78,13 @@ def _check_player(system: System, kind: str, name: str, player: Controller, spac
             u, memory = player.act(state, obs, i, memory)
             _check_tensor(system, f"{kind} {name!r} action at step {i}", u,
                           (initial.shape[0], space.dim), initial.dtype)
-            low, high = space.bounds(u)
+            low, high = system.action_bounds(state, "defender" if kind == "baseline" else "attacker")
             tol = 1e-6 * (high - low)
             if ((u < low - tol) | (u > high + tol)).any():
-                _fail(system, f"{kind} {name!r} leaves its action box {list(zip(space.low, space.high))}"
+                _fail(system, f"{kind} {name!r} leaves its action box (action_bounds) at step {i}")
+            envelope_low, envelope_high = space.bounds(u)
+            if ((low < envelope_low - tol) | (high > envelope_high + tol)).any():
+                _fail(system, f"action_bounds leaves the declared box {list(zip(space.low, space.high))}"
                               f" at step {i}")
             out.append(u)
             zeros_a = torch.zeros(initial.shape[0], system.defender_action.dim, dtype=initial.dtype)

@@ -85,6 +85,8 @@ class Evaluation:
         pairs: ``(controller, environment)`` -> :class:`PairResult`.
         time: ``[H_test + 1]`` seconds.
         initial: ``[N, S]`` float64 test states.
+        controllers, environments: names, in report order.
+        spec: the spec evaluated (thresholds for the plots).
     """
 
     rows: list[dict[str, Any]]
@@ -97,6 +99,7 @@ class Evaluation:
     initial: torch.Tensor
     controllers: list[str] = field(default_factory=list)
     environments: list[str] = field(default_factory=list)
+    spec: Any = None
 
 
 def _requirement_scores(system: System, spec: Any, states: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -219,4 +222,4 @@ def evaluate(
                               "robustness": float(pair.combined[idx]), "violated": violated})
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
-                      initial.cpu(), list(controllers), list(environments))
+                      initial.cpu(), list(controllers), list(environments), spec)

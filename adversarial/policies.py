@@ -26,7 +26,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from adversarial.system import ActionSpace, Controller, Environment, System
+from adversarial.system import Controller, Environment, System, squash_into
 
 __all__ = ["AttackerEnvironment", "AttackerPopulation", "Defender", "DefenderController",
            "PopulationMLP"]
@@ -94,18 +94,13 @@ def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:
     return generator if generator is None or generator.device.type == "cpu" else None
 
 
-class _Squash(nn.Module):
-    """``ActionSpace.squash`` with the box kept as buffers (no tensor built per step)."""
-
-    def __init__(self, space: ActionSpace, dtype: torch.dtype) -> None:
-        super().__init__()
-        low = torch.tensor(space.low, dtype=dtype)
-        high = torch.tensor(space.high, dtype=dtype)
-        self.register_buffer("centre", (high + low) / 2, persistent=False)
-        self.register_buffer("radius", (high - low) / 2, persistent=False)
-
-    def forward(self, raw: torch.Tensor) -> torch.Tensor:
-        return self.centre + self.radius * torch.tanh(raw)  # the formula of ActionSpace.squash
+def _squash(system: System, player: str, raw: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
+    """``raw`` squashed into the player's box in ``state`` (the declared box without a state)."""
+    if state is None:
+        low, high = system.action_space(player).bounds(raw)
+    else:
+        low, high = system.action_bounds(state, player)
+    return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype))
 
 
 class Defender(nn.Module):
@@ -132,11 +127,12 @@ class Defender(nn.Module):
             1, len(system.defender_obs), hidden, system.defender_action.dim,
             generator=_cpu_generator(generator), dtype=dtype,
         )
-        self.squash = _Squash(system.defender_action, dtype)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
+        """``u_a [B, A]``, squashed into ``system.action_bounds(state, "defender")`` (the declared
+        box when ``state`` is ``None``)."""
         x = self.system.normalise_defender_obs(obs).to(self.net.weights[0].dtype)
-        return self.squash(self.net(x.unsqueeze(0))[0])
+        return _squash(self.system, "defender", self.net(x.unsqueeze(0))[0], state)
 
 
 class AttackerPopulation(nn.Module):
@@ -171,7 +167,6 @@ class AttackerPopulation(nn.Module):
             members, len(system.attacker_obs) + self.noise_dim, hidden, system.attacker_action.dim,
             generator=_cpu_generator(generator), dtype=dtype,
         )
-        self.squash = _Squash(system.attacker_action, dtype)
         self._spread(range(members))
 
     def reinitialise(self, members: Sequence[int], generator: torch.Generator | None) -> None:
@@ -186,14 +181,17 @@ class AttackerPopulation(nn.Module):
         for k in members:
             self.net.biases[-1][k].fill_(self.bias_spread * (2 * k / (self.members - 1) - 1))
 
-    def forward(self, obs: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor, z: torch.Tensor, state: torch.Tensor | None = None
+                ) -> torch.Tensor:
+        """``u_e [K*B, E]``, squashed into ``system.action_bounds(state, "attacker")`` (the
+        declared box when ``state`` is ``None``)."""
         k = self.members
         if obs.shape[0] % k:
             raise ValueError(f"batch of {obs.shape[0]} rows does not split into {k} attacker blocks")
         x = torch.cat([self.system.normalise_attacker_obs(obs), z], dim=-1)
         x = x.to(self.net.weights[0].dtype).reshape(k, obs.shape[0] // k, -1)
         out = self.net(x).reshape(obs.shape[0], -1)
-        return self.squash(out)
+        return _squash(self.system, "attacker", out, state)
 
 
 class DefenderController(Controller):
@@ -206,7 +204,7 @@ class DefenderController(Controller):
         return None
 
     def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any) -> tuple[torch.Tensor, Any]:
-        return self.defender(obs).to(state.dtype), memory
+        return self.defender(obs, state).to(state.dtype), memory
 
 
 class AttackerEnvironment(Environment):
@@ -227,4 +225,4 @@ class AttackerEnvironment(Environment):
             (state.shape[0], self.population.noise_dim), generator=memory,
             dtype=state.dtype, device=state.device,
         )
-        return self.population(obs, z).to(state.dtype), memory
+        return self.population(obs, z, state).to(state.dtype), memory

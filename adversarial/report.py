@@ -102,7 +102,7 @@ def _trajectory_plot(system: System, ev: Evaluation, path: Path) -> None:
         runs[ctrl] = _run_arrays(system, r.states[idx], r.u_a[idx], r.u_e[idx])
     n_panels = len(system.signals) + system.defender_action.dim + system.attacker_action.dim
     fig = _figure(figsize=(8, 1.8 * n_panels + 1))
-    system.plot_trajectory(fig, ev.time, runs)
+    system.plot_trajectory(fig, ev.time, runs, ev.spec)
     fig.suptitle(f"{system.name}: controllers against the trained attacker, test state {idx}")
     _atomic_savefig(fig, path)
 

@@ -30,6 +30,7 @@ and :func:`adversarial.check_system` tests it for conformance.
 from __future__ import annotations
 
 import abc
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,12 +38,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
 
+from adversarial.plotting import default_panels, plot_runs, spec_thresholds
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
     "VIABLE", "LOST", "UNDETERMINED",
-    "ActionSpace", "Controller", "Environment", "Signal", "System",
+    "ActionSpace", "Controller", "Environment", "Signal", "System", "clip_into", "squash_into",
 ]
 
 # Certification codes returned by System.certify (one per test state).
@@ -56,6 +59,35 @@ class Signal:
     name: str
     unit: str = ""
     description: str = ""
+
+
+def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Map unbounded ``raw [B, dim]`` into ``[low, high]``: ``mid + half * tanh(raw)``.
+
+    ``low`` and ``high`` broadcast against ``raw`` (``[dim]`` for a fixed box, ``[B, dim]`` for a
+    state-dependent one, see :meth:`System.action_bounds`). The one squash of the project: the
+    networks of :mod:`adversarial.policies` and :meth:`ActionSpace.squash` both use it.
+
+    Example:
+        >>> squash_into(torch.tensor([[0.0, 50.0]]), torch.tensor([-1.0, 0.0]), torch.tensor([3.0, 2.0]))
+        tensor([[1., 2.]])
+    """
+    mid, half = (high + low) / 2, (high - low) / 2
+    return mid + half * torch.tanh(raw)
+
+
+def clip_into(u: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Clamp ``u [B, dim]`` into ``[low, high]`` (broadcast as in :func:`squash_into`)."""
+    return torch.maximum(torch.minimum(u, high), low)
+
+
+@functools.lru_cache(maxsize=256)
+def _box(low: tuple[float, ...], high: tuple[float, ...], dtype: torch.dtype, device: torch.device
+         ) -> tuple[torch.Tensor, torch.Tensor]:
+    # Cached: a rollout asks for the same box every step; building two tensors each time costs
+    # as much as the arithmetic of a small system. The tensors are shared: never write into them.
+    return (torch.tensor(low, dtype=dtype, device=device),
+            torch.tensor(high, dtype=dtype, device=device))
 
 
 @dataclass(frozen=True)
@@ -84,11 +116,9 @@ class ActionSpace:
         return len(self.names)
 
     def bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(low, high)`` as tensors of shape ``[dim]`` with ``like``'s dtype and device."""
-        return (
-            torch.tensor(self.low, dtype=like.dtype, device=like.device),
-            torch.tensor(self.high, dtype=like.dtype, device=like.device),
-        )
+        """``(low, high)`` as tensors of shape ``[dim]`` with ``like``'s dtype and device (shared,
+        read-only)."""
+        return _box(tuple(self.low), tuple(self.high), like.dtype, like.device)
 
     def squash(self, raw: torch.Tensor) -> torch.Tensor:
         """Map unbounded ``raw [B, dim]`` into the box: ``mid + half * tanh(raw)``.
@@ -97,14 +127,11 @@ class ActionSpace:
         of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
         slope in physical units would ask it to grow its weights tenfold first.
         """
-        low, high = self.bounds(raw)
-        mid, half = (high + low) / 2, (high - low) / 2
-        return mid + half * torch.tanh(raw)
+        return squash_into(raw, *self.bounds(raw))
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:
         """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""
-        low, high = self.bounds(u)
-        return torch.maximum(torch.minimum(u, high), low)
+        return clip_into(u, *self.bounds(u))
 
 
 class Controller(abc.ABC):
@@ -150,6 +177,12 @@ class System(abc.ABC):
         default_spec: path of the default spec file (``.stl``).
         default_hparams: training hyperparameters (see ``adversarial.config``) this system
             prefers: ``dt, H, h, iterations, attacker_steps, defender_steps, batch_size, ...``.
+        time_unit: the unit of ``dt`` and of the time axis (default ``"s"``; a thermostat in
+            minutes says ``"min"``). Plots and tables label time with it.
+
+    A plugin whose action box depends on the state (a motor's torque limit falls with its
+    speed) overrides :meth:`action_bounds`; the declared :class:`ActionSpace` is then the
+    envelope of every state's box.
     """
 
     name: ClassVar[str]
@@ -163,6 +196,7 @@ class System(abc.ABC):
     noise_dim: ClassVar[int] = 2
     default_spec: ClassVar[Path]
     default_hparams: ClassVar[Mapping[str, Any]] = {}
+    time_unit: ClassVar[str] = "s"
 
     dt: float = 0.05
     params: dict[str, float] = field(default_factory=dict)
@@ -186,6 +220,36 @@ class System(abc.ABC):
     @abc.abstractmethod
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """STL signals of a trajectory ``[B, T, S]``: name -> ``[B, T]``, one per ``signals``."""
+
+    # --- action boxes --------------------------------------------------------------------
+
+    def action_space(self, player: str) -> ActionSpace:
+        """The declared box of ``player`` (``"defender"`` or ``"attacker"``)."""
+        if player == "defender":
+            return self.defender_action
+        if player == "attacker":
+            return self.attacker_action
+        raise ValueError(f"player must be 'defender' or 'attacker', got {player!r}")
+
+    def action_bounds(self, state: torch.Tensor, player: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(low, high)`` of ``player``'s admissible actions in ``state [B, S]``.
+
+        Each broadcasts to ``[B, dim]``. The default is the declared, fixed box (shape ``[dim]``);
+        a plugin whose box depends on the state returns ``[B, dim]`` tensors, inside the declared
+        box (the envelope) and differentiable or not as it likes. Every player honours it: the
+        networks squash into it (:func:`squash_into`), the shared scripted environments and PID
+        (:mod:`adversarial.profiles`, :mod:`adversarial.pid`) clip into it, the rollout's guard
+        rejects actions outside it.
+
+        Example:
+            >>> class Motor(System):  # doctest: +SKIP
+            ...     def action_bounds(self, state, player):
+            ...         if player == "attacker":
+            ...             return super().action_bounds(state, player)
+            ...         limit = torque_limit(state[:, 1:2])  # [B, 1], falls with speed
+            ...         return -limit, limit
+        """
+        return self.action_space(player).bounds(state)
 
     def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
         """Scale defender observations to order one for the network (default: identity)."""
@@ -227,33 +291,25 @@ class System(abc.ABC):
     # --- presentation ---------------------------------------------------------------------
 
     def plot_trajectory(
-        self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]
+        self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]], spec: Any = None
     ) -> None:
         """Draw trajectories of several controllers side by side on ``figure`` (matplotlib).
 
         Args:
             figure: an empty figure to draw on (the caller saves it).
-            time: ``[T]`` time stamps in seconds.
+            time: ``[T]`` time stamps, in :attr:`time_unit`.
             runs: label (``"defender"``, a baseline's name...) -> arrays by name: every signal of
                 :attr:`signals` (``[T]``), plus ``"u_a"`` and ``"u_e"`` (``[T-1, A]`` / ``[T-1, E]``).
+            spec: the spec evaluated (``None``: no thresholds drawn).
 
-        The default draws one panel per signal and one per action component; plugins override
-        it to add bounds, shading and units (as in the paper's figures).
+        The default (:func:`adversarial.plotting.plot_runs` with
+        :func:`~adversarial.plotting.default_panels`) draws one panel per signal and one per
+        action component, labelled with the declared units, the spec's thresholds on the
+        signals they constrain and the action boxes. A plugin overrides it to group panels
+        (call ``plot_runs`` with its own :class:`~adversarial.plotting.Panel` list).
         """
-        names = [s.name for s in self.signals]
-        actions = [("u_a", i, n) for i, n in enumerate(self.defender_action.names)]
-        actions += [("u_e", i, n) for i, n in enumerate(self.attacker_action.names)]
-        axes = figure.subplots(len(names) + len(actions), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, name in zip(axes, names):
-            for label, run in runs.items():
-                ax.plot(time, run[name], label=label)
-            ax.set_ylabel(name)
-        for ax, (key, i, name) in zip(axes[len(names):], actions):
-            for label, run in runs.items():
-                ax.step(time[:-1], run[key][:, i], where="post", label=label)
-            ax.set_ylabel(name)
-        axes[0].legend(loc="best")
-        axes[-1].set_xlabel("time [s]")
+        plot_runs(figure, time, runs, default_panels(self), self,
+                  thresholds=spec_thresholds(spec) if spec is not None else ())
 
     # --- helpers for subclasses -----------------------------------------------------------
 

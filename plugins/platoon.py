@@ -48,6 +48,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from adversarial.pid import PID
+from adversarial.plotting import Panel, plot_runs, spec_thresholds
+from adversarial.profiles import (
+    Profile,
+    Scripted,
+    bang_bang,
+    constant,
+    full_high,
+    full_low,
+    schedule,
+    smooth_random,
+)
 from adversarial.system import (
     LOST,
     UNDETERMINED,
@@ -68,9 +80,7 @@ from plugins._vehicle import (
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = [
-    "ConstantTimeHeadway", "LagFollower", "PID", "Platoon", "ScriptedLeader",
-]
+__all__ = ["LEADERS", "LagFollower", "Platoon", "leader_profiles"]
 
 #: The spec shipped with the plugin (found from the source tree, so editable installs work).
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon.stl"
@@ -80,8 +90,9 @@ _DEFAULT_PARAMS = {"nu": 0.01, "g": 9.81, "v_max": 37.0, "clamp_leak": 1.0}
 # Slack of the certificates [m]: a state is LOST only if every follower leaves the band by more
 # than this, VIABLE only if the strategy stays inside with this margin (absorbs round-off).
 _CERT_TOL = 1e-6
-# Open-loop prefixes tried before lag matching (see docs/platoon.md, "Viable states").
-_PREFIX = ((0.0, 0),) + tuple((a, n) for a in (-5.0, 0.0981, 5.0) for n in (1, 3))
+# Open-loop prefixes tried before lag matching (see docs/platoon.md, "Viable states"): none, or
+# full brake, friction compensation or full throttle for 1 or 3 steps.
+_PREFIX_STEPS = (1, 3)
 _OFFSET_FRACTIONS = (0.0, -1.0, -0.8, -0.6, -0.4, -0.2, -0.1, 0.25, 0.5)  # of beta (< 0) or alpha (> 0)
 
 
@@ -212,17 +223,26 @@ class Platoon(System):
     # --- baselines and scripted environments ----------------------------------------------
 
     def baselines(self) -> dict[str, Controller]:
-        """``pid`` and ``cth`` (tuned, see docs/platoon.md) and ``pid_paper`` (the paper's gains)."""
+        """``pid`` and ``cth`` (tuned, see docs/platoon.md) and ``pid_paper`` (the paper's gains).
+
+        All three are :class:`adversarial.pid.PID` on the observations: the gap error ``d - d*``
+        with the exact rate ``v_l - v_f``, clipped to the follower's box; ``pid`` and ``cth``
+        feed forward the rolling friction. ``cth`` is a PD on the speed-dependent set point
+        ``d* = 4 + 0.1 v_f`` (constant time headway).
+        """
         ff = self.car.friction
+        gap = dict(measure="d", rate={"v_l": 1.0, "v_f": -1.0})
         return {
-            "pid": PID(self.dt, kp=2.0, ki=0.05, kd=8.0, feedforward=ff),
-            "pid_paper": PID(self.dt, kp=0.2, ki=0.00002, kd=0.2, feedforward=0.0),
-            "cth": ConstantTimeHeadway(self.dt, gap0=4.0, headway=0.1, kp=2.0, kd=8.0, feedforward=ff),
+            "pid": PID(self, **gap, setpoint=6.0, kp=2.0, ki=0.05, kd=8.0, feedforward=ff, i_max=50.0),
+            "pid_paper": PID(self, **gap, setpoint=6.0, kp=0.2, ki=0.00002, kd=0.2, i_max=50.0),
+            "cth": PID(self, **gap, setpoint=4.0, setpoint_gain={"v_f": 0.1}, kp=2.0, kd=8.0,
+                       feedforward=ff),
         }
 
     def scripted_environments(self) -> dict[str, Environment]:
-        """Leaders that ignore the follower (see :class:`ScriptedLeader` for each profile)."""
-        return {name: ScriptedLeader(name, self.dt, self.car.friction) for name in ScriptedLeader.PROFILES}
+        """Leaders that ignore the follower, one per profile of :func:`leader_profiles`."""
+        return {name: Scripted(self, "attacker", {"a_l": profile})
+                for name, profile in leader_profiles(self.car).items()}
 
     # --- honest evaluation ----------------------------------------------------------------
 
@@ -266,7 +286,9 @@ class Platoon(System):
         x_ft, v_ft = run_accelerations(s[:, 0], s[:, 1], np.full(steps, car.a_max), car, dt)
         x_fb, v_fb = run_accelerations(s[:, 0], s[:, 1], np.full(steps, car.a_min), car, dt)
         alpha, beta = car.rate_limits(dt)
-        grid = [(a, n, f * (beta if f < 0 else alpha)) for f in _OFFSET_FRACTIONS for a, n in _PREFIX]
+        prefixes = ((0.0, 0),) + tuple((a, n) for a in (car.a_min, car.friction, car.a_max)
+                                       for n in _PREFIX_STEPS)
+        grid = [(a, n, f * (beta if f < 0 else alpha)) for f in _OFFSET_FRACTIONS for a, n in prefixes]
         accel, prefix, offset = (np.asarray(c) for c in zip(*grid))
         lo_fb, _ = lag_follower_gap_range(x_fb, v_fb, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
         _, hi_ft = lag_follower_gap_range(x_ft, v_ft, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
@@ -293,7 +315,8 @@ class Platoon(System):
         # Exact test (both bounds at once) against a few fixed leaders, for the rest.
         rest = np.flatnonzero(candidates & ~lost)
         if rest.size:
-            leaders = [run_accelerations(s[rest, 0], s[rest, 1], _leader_profile(p, steps, dt), car, dt)[0]
+            leaders = [run_accelerations(s[rest, 0], s[rest, 1],
+                                         p.sequence(steps, dt, car.a_min, car.a_max), car, dt)[0]
                        for p in _LOST_PROFILES]
             for j, i in enumerate(rest):
                 lost[i] = any(
@@ -304,94 +327,19 @@ class Platoon(System):
 
     # --- presentation ---------------------------------------------------------------------
 
-    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
-        """Gap (with the ``[2, 10]`` m band shaded), speeds and accelerations of each run."""
-        ax_d, ax_v, ax_a = figure.subplots(3, 1, sharex=True)
-        ax_d.axhspan(GAP_MIN, GAP_MAX, color="tab:green", alpha=0.12, label="allowed gap")
-        for i, (label, run) in enumerate(runs.items()):
-            colour = f"C{i}"
-            ax_d.plot(time, run["d"], color=colour, label=label)
-            ax_v.plot(time, run["v_f"], color=colour, label=f"{label}: follower")
-            ax_v.plot(time, run["v_l"], color=colour, linestyle="--", alpha=0.7, label=f"{label}: leader")
-            u_a, u_e = np.asarray(run["u_a"]), np.asarray(run["u_e"])
-            ax_a.step(time[:-1], u_a[:, 0], where="post", color=colour, label=f"{label}: follower")
-            ax_a.step(time[:-1], u_e[:, 0], where="post", color=colour, linestyle="--", alpha=0.7,
-                      label=f"{label}: leader")
-        from matplotlib.lines import Line2D
-
-        ax_d.set_ylabel("distance d [m]")
-        ax_v.set_ylabel("speed [m/s]")
-        ax_a.set_ylabel("acceleration [m/s²]")
-        ax_a.set_ylim(-5.5, 5.5)
-        ax_a.set_xlabel("time [s]")
-        ax_d.legend(loc="best", fontsize="small")
-        styles = [Line2D([], [], color="grey", label="follower"),
-                  Line2D([], [], color="grey", linestyle="--", label="leader")]
-        for ax in (ax_v, ax_a):
-            ax.legend(handles=styles, loc="best", fontsize="small")
-        for ax in (ax_d, ax_v, ax_a):
-            ax.grid(alpha=0.3)
+    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]],
+                        spec: Any = None) -> None:
+        """Gap (the spec's band shaded), speeds and accelerations of each run, follower solid and
+        leader dashed (:func:`adversarial.plotting.plot_runs`)."""
+        box = (self.defender_action.low[0], self.defender_action.high[0])
+        panels = [Panel(("d",), "distance d", "m"),
+                  Panel(("v_f", "v_l"), "speed", "m/s", legend=("follower", "leader")),
+                  Panel(("ua_a_f", "ue_a_l"), "acceleration", "m/s²", box, legend=("follower", "leader"))]
+        plot_runs(figure, time, runs, panels, self,
+                  thresholds=spec_thresholds(spec) if spec is not None else ())
 
 
 # --- classical controllers ----------------------------------------------------------------
-
-
-class PID(Controller):
-    """PID on the gap error ``e = 6 - d`` (the middle of ``[2, 10]``), output clamped to ``[-5, 5]``.
-
-    ``a_f = -(kp e + ki sum(e dt) + kd de/dt) + feedforward`` with ``de/dt = -(v_l - v_f)``, the
-    exact derivative of the measurement (so derivative-on-error and derivative-on-measurement
-    coincide and there is no finite-difference noise). The integral is clamped to
-    ``|I| <= i_max`` (anti-windup). ``feedforward`` compensates rolling friction.
-
-    Example:
-        >>> c = PID(0.05, kp=1.0, ki=0.0, kd=1.0)
-        >>> s = torch.tensor([[8.0, 20.0, 0.0, 19.0]])
-        >>> c.act(s, Platoon().observe_defender(s), 0, c.reset(s))[0].tolist()  # too far, slower
-        [[3.0]]
-    """
-
-    def __init__(self, dt: float, kp: float, ki: float, kd: float, feedforward: float = 0.0,
-                 reference: float = 6.0, i_max: float = 50.0) -> None:
-        self.dt, self.kp, self.ki, self.kd = dt, kp, ki, kd
-        self.feedforward, self.reference, self.i_max = feedforward, reference, i_max
-
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        return state.new_zeros(state.shape[0])
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: torch.Tensor):
-        v_l, v_f, d = obs.unbind(-1)
-        err = d - self.reference  # = -e: positive when the follower is too far back
-        integral = (memory + err * self.dt).clamp(-self.i_max, self.i_max)
-        u = self.kp * err + self.ki * integral + self.kd * (v_l - v_f) + self.feedforward
-        return u.clamp(-5.0, 5.0)[:, None], integral
-
-
-class ConstantTimeHeadway(Controller):
-    """Constant-time-headway PD: ``a_f = kp (d - d*) + kd (v_l - v_f) + feedforward``, clamped.
-
-    The desired gap grows with the follower's speed: ``d* = gap0 + headway * v_f``.
-
-    Example:
-        >>> c = ConstantTimeHeadway(0.05, gap0=5.0, headway=0.05, kp=1.0, kd=1.0)
-        >>> s = torch.tensor([[6.0, 20.0, 0.0, 20.0]])
-        >>> c.act(s, Platoon().observe_defender(s), 0, None)[0].tolist()  # d* = 6: hold
-        [[0.0]]
-    """
-
-    def __init__(self, dt: float, gap0: float, headway: float, kp: float, kd: float,
-                 feedforward: float = 0.0) -> None:
-        self.dt, self.gap0, self.headway, self.kp, self.kd = dt, gap0, headway, kp, kd
-        self.feedforward = feedforward
-
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
-        return None
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
-        v_l, v_f, d = obs.unbind(-1)
-        desired = self.gap0 + self.headway * v_f
-        u = self.kp * (d - desired) + self.kd * (v_l - v_f) + self.feedforward
-        return u.clamp(-5.0, 5.0)[:, None], None
 
 
 class LagFollower(Controller):
@@ -442,78 +390,41 @@ class LagFollower(Controller):
 # --- scripted leaders ---------------------------------------------------------------------
 
 
-def _leader_profile(name: str, steps: int, dt: float, friction: float = 0.0981) -> np.ndarray:
-    """Acceleration ``[steps]`` of the deterministic scripted leader ``name`` (m/s^2)."""
-    t = np.arange(steps) * dt
-    if name == "constant":
-        return np.full(steps, friction)
-    if name == "full_throttle":
-        return np.full(steps, 5.0)
-    if name == "full_brake":
-        return np.full(steps, -5.0)
-    if name == "pulse":  # period 4 s: cruise 1 s, +3 for 1 s, -5 for 1 s, cruise 1 s
-        phase = np.floor(t + 1e-9) % 4
-        return np.select([phase == 1, phase == 2], [3.0, -5.0], friction)
-    if name.startswith("bang_bang"):  # "bang_bang[:HALF_PERIOD[:-]]": +5 / -5 every HALF_PERIOD s
-        parts = name.split(":")
-        half = float(parts[1]) if len(parts) > 1 else 1.0
-        first = -5.0 if len(parts) > 2 and parts[2] == "-" else 5.0
-        return np.where(np.floor(t / half + 1e-9) % 2 == 0, first, -first)
-    if name.startswith("throttle_brake:"):  # full throttle for T s, then full brake
-        return np.where(t < float(name.split(":")[1]) - 1e-9, 5.0, -5.0)
-    raise ValueError(f"unknown leader profile {name!r}")
-
-
-# Fixed leaders tried by the exact LOST test (after the monotone tests).
-_LOST_PROFILES = ("full_throttle", "full_brake", "bang_bang:1", "bang_bang:1:-", "throttle_brake:3")
-
-
-class ScriptedLeader(Environment):
-    """A leader that ignores the follower: one of :attr:`PROFILES`.
+def leader_profiles(car: CarModel) -> dict[str, Profile]:
+    """The scripted leaders' accelerations (:mod:`adversarial.profiles`), by name.
 
     =================== ==========================================================================
     profile             leader acceleration
     =================== ==========================================================================
     ``constant``        ``nu g``: exactly compensates friction, keeps its speed
-    ``pulse``           period 4 s, repeating: cruise 1 s, +3 m/s^2 for 1 s, -5 for 1 s, cruise 1 s
-    ``random``          smooth random profile: sum of 3 sinusoids (0.05-0.5 Hz, random amplitude
-                        and phase, drawn per rollout from the generator at reset), clipped to box
-    ``full_throttle``   +5 m/s^2 (worst case for an opening gap)
-    ``full_brake``      -5 m/s^2 (worst case for a closing gap)
-    ``bang_bang``       +5 for 1 s, -5 for 1 s, repeating
+    ``pulse``           period 4 s, repeating: cruise 1 s, +3 m/s^2 for 1 s, full brake 1 s,
+                        cruise 1 s
+    ``random``          smooth random profile: ``nu g`` plus 3 sinusoids (amplitude 1-3 m/s^2,
+                        0.05-0.5 Hz, random phase, drawn per rollout), clipped to the box
+    ``full_throttle``   the top of the box (worst case for an opening gap)
+    ``full_brake``      the bottom of the box (worst case for a closing gap)
+    ``bang_bang``       full throttle for 1 s, full brake for 1 s, repeating
     =================== ==========================================================================
 
     Example:
-        >>> env = ScriptedLeader("pulse", 0.05)
-        >>> s = torch.zeros(2, 4)
-        >>> env.act(s, s[:, :3], 30, env.reset(s))[0].tolist()  # t = 1.5 s: accelerating
-        [[3.0], [3.0]]
+        >>> leader_profiles(CarModel())["pulse"].sequence(80, 0.05, -5.0, 5.0)[[0, 30, 50, 70]].tolist()
+        [0.0981, 3.0, -5.0, 0.0981]
     """
+    f = car.friction
+    return {
+        "constant": constant(f),
+        "pulse": schedule([(1.0, f), (1.0, 3.0), (1.0, "low"), (1.0, f)]),
+        "random": smooth_random(3, amplitude=(1.0, 3.0), frequency=(0.05, 0.5), offset=f),
+        "full_throttle": full_high(),
+        "full_brake": full_low(),
+        "bang_bang": bang_bang(1.0),
+    }
 
-    PROFILES = ("constant", "pulse", "random", "full_throttle", "full_brake", "bang_bang")
 
-    def __init__(self, profile: str, dt: float, friction: float = 0.0981) -> None:
-        if profile not in self.PROFILES:
-            raise ValueError(f"ScriptedLeader: unknown profile {profile!r}; known: {', '.join(self.PROFILES)}")
-        self.profile, self.dt, self.friction = profile, dt, friction
+#: Names of the scripted leaders, in report order.
+LEADERS = tuple(leader_profiles(CarModel()))
 
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        if self.profile != "random":
-            return None
-        gen = generator if generator is not None else torch.Generator().manual_seed(0)
-        draw = torch.rand(state.shape[0], 3, 3, generator=gen, dtype=torch.float64, device=gen.device)
-        amplitude = 1.0 + 2.0 * draw[..., 0]            # 1..3 m/s^2 each, up to 9 together
-        frequency = 0.05 + 0.45 * draw[..., 1]          # Hz
-        phase = 2 * math.pi * draw[..., 2]
-        like = dict(dtype=state.dtype, device=state.device)
-        return amplitude.to(**like), frequency.to(**like), phase.to(**like)
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
-        batch = state.shape[0]
-        if self.profile == "random":
-            amplitude, frequency, phase = memory
-            t = step * self.dt
-            a = (amplitude * torch.sin(2 * math.pi * frequency * t + phase)).sum(-1) + self.friction
-            return a.clamp(-5.0, 5.0)[:, None], memory
-        value = float(_leader_profile(self.profile, step + 1, self.dt, self.friction)[step])
-        return state.new_full((batch, 1), value), memory
+# Fixed leaders tried by the exact LOST test (after the monotone tests): bang-bang starting
+# either way, and full throttle for 3 s then full brake.
+_LOST_PROFILES = (full_high(), full_low(), bang_bang(1.0), bang_bang(1.0, first="low"),
+                  schedule([(3.0, "high"), (math.inf, "low")], repeat=False))

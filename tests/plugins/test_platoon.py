@@ -9,7 +9,7 @@ import torch
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller
 from plugins._vehicle import CarModel, follower_can_keep_gap, leaky_clamp, run_accelerations
-from plugins.platoon import SPEC_PATH, Platoon, ScriptedLeader
+from plugins.platoon import LEADERS, SPEC_PATH, Platoon
 
 F64 = torch.float64
 
@@ -89,8 +89,6 @@ def test_bad_arguments_are_reported(system: Platoon) -> None:
         system.sample_initial(2, torch.Generator(), "valid")
     with pytest.raises(ValueError, match="unknown parameter"):
         Platoon(params={"mu": 0.1})
-    with pytest.raises(ValueError, match="profile"):
-        ScriptedLeader("zigzag", 0.05)
 
 
 def test_default_spec_is_found_and_parses(system: Platoon) -> None:
@@ -180,7 +178,7 @@ def test_numpy_simulation_matches_step(system: Platoon) -> None:
 
 @pytest.mark.parametrize("name", ["pid", "cth"])
 def test_baselines_keep_the_gap_behind_a_constant_leader(system: Platoon, test_states, name) -> None:
-    run = rollout(system, system.baselines()[name], ScriptedLeader("constant", system.dt),
+    run = rollout(system, system.baselines()[name], system.scripted_environments()["constant"],
                   test_states, 200)
     assert _gap_ok(system, run).all()
     sig = {k: v[:, -1] for k, v in system.signal_values(run.states).items()}
@@ -189,12 +187,12 @@ def test_baselines_keep_the_gap_behind_a_constant_leader(system: Platoon, test_s
 
 
 def test_paper_pid_is_the_weak_baseline_it_was(system: Platoon, test_states) -> None:
-    run = rollout(system, system.baselines()["pid_paper"], ScriptedLeader("full_brake", system.dt),
+    run = rollout(system, system.baselines()["pid_paper"], system.scripted_environments()["full_brake"],
                   test_states, 200)
     assert _gap_ok(system, run).float().mean() < 0.1
 
 
-@pytest.mark.parametrize("name", ScriptedLeader.PROFILES)
+@pytest.mark.parametrize("name", LEADERS)
 def test_scripted_leaders_respect_the_box_and_are_seeded(system: Platoon, test_states, name) -> None:
     env = system.scripted_environments()[name]
     runs = [rollout(system, _Constant(0.0), env, test_states[:20], 120,
@@ -248,7 +246,7 @@ def test_lost_states_defeat_every_follower_we_have(system: Platoon, test_states,
     for follower in followers.values():
         survives = torch.ones(len(test_states), dtype=torch.bool)
         for leader in ("full_throttle", "full_brake"):
-            run = rollout(system, follower, ScriptedLeader(leader, system.dt), test_states, 200)
+            run = rollout(system, follower, system.scripted_environments()[leader], test_states, 200)
             survives &= _gap_ok(system, run)
         assert not survives[lost].any()
 
@@ -317,7 +315,7 @@ def test_plot_trajectory_draws_three_panels(system: Platoon, test_states, tmp_pa
 
     runs = {}
     for name, ctrl in system.baselines().items():
-        run = rollout(system, ctrl, ScriptedLeader("pulse", system.dt), test_states[:1], 60)
+        run = rollout(system, ctrl, system.scripted_environments()["pulse"], test_states[:1], 60)
         sig = {k: v[0].numpy() for k, v in system.signal_values(run.states).items()}
         runs[name] = {**sig, "u_a": run.u_a[0].numpy(), "u_e": run.u_e[0].numpy()}
     fig = Figure(figsize=(6, 6))
