@@ -1,6 +1,7 @@
 """The ``advsweep`` command: hyperparameter sweeps and multi-seed studies on Ray Tune.
 
 ``advsweep --plugin NAME [--spec FILE] [--config FILE.toml] [--set KEY=VALUE ...]
+[--system KEY=VALUE ...] [--dt DT]
 [--space SPACE.toml] [--trials N] [--search random|optuna] [--seeds K] [--seed S]
 [--eval-every N] [--no-early-stop] [--address auto|HOST:PORT] [--cpus-per-trial C]
 [--gpus-per-trial G] [--max-concurrent M] [--out DIR] [--resume DIR]``
@@ -52,6 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE.toml", help="hyperparameters of every trial (as advtrain)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix a hyperparameter for every trial (repeatable; wins over the space)")
+    p.add_argument("--system", action="append", default=[], metavar="KEY=VALUE",
+                   help="a system parameter of every trial (repeatable; as advtrain)")
+    p.add_argument("--dt", help="sampling period of every trial (as advtrain)")
     p.add_argument("--space", metavar="SPACE.toml", help="search space (see docs/sweeps.md)")
     p.add_argument("--trials", type=int, help="samples drawn from the space (default: the space's "
                    "[sweep] trials, else 16)")
@@ -151,9 +155,9 @@ def _interrupted(grid: Any, expected: int) -> bool:
 
 
 def _run(args: argparse.Namespace, argv: list[str], resume: bool) -> int:
-    from adversarial.cli import _load_spec
-    from adversarial.config import parse_override, resolve_config
-    from adversarial.registry import load_plugin, make_system
+    from adversarial.cli import _checked_system, _load_spec, _system_values
+    from adversarial.config import parse_override, resolve_config, user_values
+    from adversarial.registry import load_plugin
     from adversarial.sweep.space import SearchSpace, load_space
 
     if not args.plugin:
@@ -170,10 +174,13 @@ def _run(args: argparse.Namespace, argv: list[str], resume: bool) -> int:
         raise _BadInput("--cpus-per-trial must be > 0 and --gpus-per-trial >= 0")
     _need_ray()
     cls = load_plugin(args.plugin)
-    cfg = resolve_config(plugin_defaults=getattr(cls, "default_hparams", {}),
-                         config_file=args.config, overrides=args.set, seed=args.seed)
-    spec_path = str(Path(args.spec).resolve() if args.spec else Path(cls.default_spec))
-    spec = _load_spec(spec_path, make_system(cls, cfg.dt))
+    # As advtrain: dt first (it creates the system), then the system's declared defaults.
+    dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
+    system = _checked_system(cls, _system_values(args.config, args.system), dt)
+    cfg = resolve_config(plugin_defaults=system.default_hparams, config_file=args.config,
+                         overrides=args.set, seed=args.seed, dt=system.dt)
+    spec_path = str(Path(args.spec).resolve() if args.spec else Path(system.default_spec))
+    spec = _load_spec(spec_path, system)
     space = load_space(args.space) if args.space else None
     fixed_keys = [parse_override(s)[0] for s in args.set]
     if space is not None:
@@ -231,7 +238,10 @@ class _Context:
 def _setup(ctx: Any, directory: Path, extra: Sequence[str], weights: dict[str, float]) -> Any:
     from adversarial.sweep.trial import TrialSetup, common_argv
 
-    common = common_argv(ctx.args.plugin, ctx.spec_path, ctx.args.config, ctx.sets)
+    system = [a for kv in ctx.args.system for a in ("--system", kv)]
+    if ctx.args.dt:
+        system += ["--dt", ctx.args.dt]
+    common = common_argv(ctx.args.plugin, ctx.spec_path, ctx.args.config, ctx.sets, system)
     if weights:
         from adversarial.sweep.trial import _weighted_spec
 

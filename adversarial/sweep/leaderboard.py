@@ -174,7 +174,7 @@ def best_toml(row: Row, keys: Sequence[str], out: Path) -> Path:
              f"#   advtrain --plugin {config['plugin']} --config {BEST_TOML}"
              + (f" --spec {BEST_SPEC}" if any(k.startswith(WEIGHT) for k in keys) else "")
              + " --seed S", ""]
-    system = config.get("system")
+    system = (config.get("system") or {}).get("params") or {}
     if isinstance(system, Mapping) and system:
         lines += ["[system]", *(f"{k} = {_toml_value(v)}" for k, v in system.items()), ""]
     lines.append("[train]")
