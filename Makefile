@@ -5,7 +5,7 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 TORCH   ?= torch==2.13.0
 
-.PHONY: demo test bench lint clean venv
+.PHONY: demo test bench lint clean venv reproduce
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -37,6 +37,12 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/stl_monitors.py
 	$(BIN)/python benchmarks/stl_torch.py
 	$(BIN)/python benchmarks/train_speed.py
+
+# Multi-seed studies of every built-in plugin (advsweep --seeds, on a local Ray), written into
+# docs/results.md between its reproduce markers; SEEDS=5 for more.
+SEEDS   ?= 3
+reproduce: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/reproduce.py --seeds $(SEEDS)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .

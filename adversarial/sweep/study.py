@@ -90,10 +90,13 @@ def cell(s: dict[str, float], digits: int = 3) -> str:
     return f"{_fmt(s['mean'], digits)}{ci} (min {_fmt(s['min'], digits)})"
 
 
-def markdown(result: dict[str, Any], title: str) -> str:
-    """The study as markdown: one controller x environment table per (requirement, test set)."""
+def markdown(result: dict[str, Any], title: str, level: int = 1) -> str:
+    """The study as markdown: one controller x environment table per (requirement, test set).
+
+    ``level`` is the heading level of the title (the tables' headings are one deeper).
+    """
     k = len(result["seeds"])
-    out = [f"# {title}", "",
+    out = [f"{'#' * level} {title}", "",
            f"Over {k} seed{'s' if k != 1 else ''} ({', '.join(map(str, result['seeds']))}); "
            "each cell: mean [95% confidence interval] (minimum) of the satisfied fraction.", "",
            f"- score (worst satisfied fraction on the states not certified lost): "
@@ -109,7 +112,7 @@ def markdown(result: dict[str, Any], title: str) -> str:
     for req, test_set in groups:
         ctrls = list(dict.fromkeys(r["controller"] for r in rows
                                    if (r["requirement"], r["test_set"]) == (req, test_set)))
-        out += [f"## {req}, test set '{test_set}'", "",
+        out += [f"{'#' * (level + 1)} {req}, test set '{test_set}'", "",
                 "| controller | " + " | ".join(envs) + " |",
                 "|---|" + "---:|" * len(envs)]
         for c in ctrls:

@@ -105,7 +105,8 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
     start = time.perf_counter()
     if setup.plugin_class is not None:
         register(setup.plugin, setup.plugin_class)
-    if (run_dir / CHECKPOINT).is_file():  # restarted by Tune after an interruption: continue
+    restarted = (run_dir / CHECKPOINT).is_file()
+    if restarted:  # restarted by Tune after an interruption: continue
         trainer, _ = _open_run(run_dir)
     else:
         argv = trial_argv(params, setup, run_dir)
@@ -121,9 +122,11 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
             report({"iteration": trainer.iteration, "score": score.value,
                     "tiebreak": score.tiebreak, "worst_environment": score.environment,
                     "train_seconds": trainer.train_seconds, "final": False})
-    _evaluate_and_report(trainer, run_dir)
-    score = read_score(run_dir)
-    assert score is not None  # written by _evaluate_and_report
+    score = read_score(run_dir) if restarted else None
+    if score is None:  # else it was evaluated before an interruption: score.json comes last
+        _evaluate_and_report(trainer, run_dir)
+        score = read_score(run_dir)
+        assert score is not None  # written by _evaluate_and_report
     report({"iteration": trainer.iteration, "score": score.value, "tiebreak": score.tiebreak,
             "worst_environment": score.environment, "train_seconds": trainer.train_seconds,
             "wall_seconds": time.perf_counter() - start, "final": True})

@@ -88,8 +88,9 @@ def test_resume_after_an_interruption_keeps_finished_trials(registered_toy, loca
     proc.send_signal(signal.SIGINT)
     output = proc.communicate(timeout=120)[0]
     assert proc.returncode == 130, output
-    finished = {p: p.stat().st_mtime_ns for p in out.glob("trials/*/score.json")}
-    assert 1 <= len(finished) < 3, output
+    done = [p.parent for p in out.glob("trials/*/score.json")]
+    assert 1 <= len(done) < 3, output
+    finished = {p: p.stat().st_mtime_ns for d in done for p in (d / "score.json", d / "checkpoint.pt")}
     assert main(["--resume", str(out)]) == 0
     assert [r["status"] for r in _rows(out)] == ["done"] * 3
     assert all(p.stat().st_mtime_ns == t for p, t in finished.items())  # not run again

@@ -1,0 +1,195 @@
+"""`make reproduce`: multi-seed studies of every built-in plugin, written into docs/results.md.
+
+For each plugin this package ships (the ``adversarial.plugins`` entry points that live in this
+repository), ``advsweep --plugin P --seeds K`` trains and evaluates the plugin's default recipe
+over K seeds (in parallel, on a local Ray or ``--address``), then the block between the markers
+``<!-- reproduce:begin -->`` and ``<!-- reproduce:end -->`` of ``docs/results.md`` is rewritten
+from the studies: satisfied fractions (mean, 95% interval, minimum) of the defender and every
+baseline against the adapted attacker and every scripted environment on every test set, the
+score, training times next to the paper's code's, and each plugin's figures from seed S's run
+(copied to ``docs/figures/``). Everything outside the markers is left alone.
+
+A study that is complete is reused (``--fresh`` reruns it); an interrupted one is resumed.
+
+    python benchmarks/reproduce.py [--seeds 3] [--plugins platoon,cartpole] [--out runs/reproduce]
+        [--address auto] [--cpus-per-trial 1] [--set KEY=VALUE ...] [--fresh] [--write-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+
+# The paper's public code, per training iteration (../shared/reference.md: 32 states one by one).
+PAPER_SECONDS_PER_ITERATION = "8-17"
+# The paper's iteration counts (Appendix B), where the plugin reproduces a case study.
+PAPER_ITERATIONS = {"cartpole": 500, "platoon-energy": 1000}
+
+
+def builtin_plugins() -> list[str]:
+    """Entry points of this distribution whose module is in this repository's plugins package."""
+    names = []
+    for ep in metadata.entry_points(group="adversarial.plugins"):
+        module = ep.value.split(":")[0]
+        top = module.split(".")[0]
+        if (ROOT / top).is_dir() and (ROOT / top / "__init__.py").is_file():
+            names.append(ep.name)
+    return sorted(set(names))
+
+
+def advsweep() -> str:
+    exe = Path(sys.executable).with_name("advsweep")
+    return str(exe) if exe.exists() else "advsweep"
+
+
+def run_study(plugin: str, out: Path, args: argparse.Namespace) -> float:
+    """Run (or resume, or reuse) the plugin's study; its wall time in seconds (0 if reused)."""
+    if (out / "study.json").is_file() and not args.fresh:
+        print(f"{plugin}: reusing {out / 'study.json'}")
+        saved = out / "reproduce.json"
+        return json.loads(saved.read_text())["wall_seconds"] if saved.is_file() else 0.0
+    if args.fresh and out.exists():
+        shutil.rmtree(out)
+    if (out / "sweep.json").is_file():
+        cmd = [advsweep(), "--resume", str(out)]
+    else:
+        cmd = [advsweep(), "--plugin", plugin, "--seeds", str(args.seeds), "--seed", str(args.seed),
+               "--cpus-per-trial", str(args.cpus_per_trial), "--out", str(out)]
+        cmd += [a for kv in args.set for a in ("--set", kv)]
+    if args.address:
+        cmd += ["--address", args.address]
+    print("$", " ".join(cmd), flush=True)
+    start = time.perf_counter()
+    status = subprocess.run(cmd, cwd=ROOT).returncode
+    if status != 0:
+        raise SystemExit(f"reproduce: {plugin}: advsweep exited with status {status}")
+    wall = time.perf_counter() - start
+    (out / "reproduce.json").write_text(json.dumps({"wall_seconds": wall}) + "\n")
+    return wall
+
+
+def _seed_run(out: Path, seed: int) -> Path | None:
+    for config in sorted(out.glob("trials/*/config.json")):
+        if json.loads(config.read_text()).get("seed") == seed:
+            return config.parent
+    return None
+
+
+def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace) -> list[str]:
+    from adversarial.sweep.study import cell, markdown
+
+    result = json.loads((out / "study.json").read_text())
+    result = _nan(result)
+    run = _seed_run(out, args.seed)
+    config = json.loads((run / "config.json").read_text()) if run else {}
+    iterations = config.get("config", {}).get("iterations")
+    changed = [a for a in config.get("command", []) if "=" in a and a.split("=")[0] in
+               {kv.split("=")[0] for kv in args.set}]
+    title = f"{plugin}: default recipe over {len(result['seeds'])} seeds"
+    if changed:
+        title += f" (changed: {', '.join(changed)})"
+    lines = [markdown(result, title, level=3), ""]
+    per_it = result["train_seconds"]["mean"] / iterations if iterations else float("nan")
+    paper = PAPER_ITERATIONS.get(plugin)
+    lines += [f"Training: {iterations} iterations, {cell(result['train_seconds'], 1)} s per run "
+              f"(about {per_it:.2f} s per iteration); the paper's public code took "
+              f"{PAPER_SECONDS_PER_ITERATION} s per iteration"
+              + (f" ({paper} iterations in the paper's Appendix B)" if paper else "") + "."
+              + (f" Wall time of the study: {wall:.0f} s." if wall else ""), ""]
+    if run is not None:
+        figures = ROOT / "docs" / "figures"
+        figures.mkdir(parents=True, exist_ok=True)
+        report = json.loads((run / "report.json").read_text())
+        for rel in report.get("plots", []):
+            src = run / rel
+            dst = figures / f"{plugin}-{Path(rel).name}"
+            shutil.copyfile(src, dst)
+            lines.append(f"![{plugin}: {Path(rel).stem} (seed {args.seed})](figures/{dst.name})")
+        lines.append("")
+        lines.append(f"Figures: the run with seed {args.seed}, "
+                     f"`{' '.join(config.get('command', []))}` (from its config.json).")
+        lines.append("")
+    return lines
+
+
+def _nan(x):
+    if x is None:
+        return float("nan")
+    if isinstance(x, dict):
+        return {k: _nan(v) if k not in ("seeds", "failed") else v for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nan(v) for v in x]
+    return x
+
+
+def write_results(sections: list[str], path: Path, args: argparse.Namespace) -> None:
+    import torch
+
+    header = [BEGIN, "",
+              "## Multi-seed studies of every built-in plugin (generated by `make reproduce`)", "",
+              f"Regenerated by `python benchmarks/reproduce.py --seeds {args.seeds}` on "
+              f"{time.strftime('%Y-%m-%d')}: {os.cpu_count()} CPU cores, {platform.machine()}, "
+              f"torch {torch.__version__}, Python {platform.python_version()}. Each table is over "
+              "the seeds it names; a cell is the satisfied fraction's mean [95% confidence "
+              "interval] (minimum). The score is the defender's worst satisfied fraction on the "
+              "states not certified lost (`docs/sweeps.md`). Training times were measured on a "
+              "machine that other jobs shared, so they are upper bounds.", ""]
+    block = "\n".join(header + sections + [END])
+    text = path.read_text() if path.exists() else "# Results\n"
+    if BEGIN in text and END in text:
+        before, rest = text.split(BEGIN, 1)
+        after = rest.split(END, 1)[1]
+        text = before + block + after
+    else:
+        title, _, body = text.partition("\n")
+        text = f"{title}\n\n{block}\n{body}"
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--plugins", help="comma-separated (default: every built-in plugin)")
+    p.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
+    p.add_argument("--results", default=str(ROOT / "docs" / "results.md"))
+    p.add_argument("--address", help="a Ray cluster to run on (default: a local Ray)")
+    p.add_argument("--cpus-per-trial", type=float, default=1.0)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a hyperparameter of every run (smoke tests; the tables say so)")
+    p.add_argument("--fresh", action="store_true", help="rerun studies that are complete")
+    p.add_argument("--write-only", action="store_true", help="only rewrite docs/results.md")
+    args = p.parse_args()
+    plugins = args.plugins.split(",") if args.plugins else builtin_plugins()
+    sections = []
+    for plugin in plugins:
+        out = Path(args.out) / plugin
+        if args.write_only:
+            saved = out / "reproduce.json"
+            wall = json.loads(saved.read_text())["wall_seconds"] if saved.is_file() else 0.0
+        else:
+            wall = run_study(plugin, out, args)
+        if not (out / "study.json").is_file():
+            print(f"{plugin}: no study in {out}; left out")
+            continue
+        sections += plugin_section(plugin, out, wall, args)
+    write_results(sections, Path(args.results), args)
+    print(f"wrote {args.results}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
