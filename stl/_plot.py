@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from stl import syntax as S
+from stl._output import atomic_write, short
 
 if TYPE_CHECKING:  # pragma: no cover
     from stl.traces import Trace
@@ -116,11 +117,9 @@ def plot_check(
     fig.suptitle(f"stl check  {trace.source}  ({len(trace)} samples)", x=0.01, ha="left",
                  fontsize=11, fontweight="bold")
 
-    from stl.cli import _atomic_write
-
     fmt = path.rsplit(".", 1)[-1].lower() if "." in path else "png"
     try:
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110))
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110), what="--plot")
     finally:
         plt.close(fig)
 
@@ -216,7 +215,4 @@ def _shorten(text: str, limit: int = 70) -> str:
 
 
 def _num(value: float) -> str:
-    value = float(value)
-    if math.isinf(value):
-        return "∞" if value > 0 else "-∞"
-    return f"{value:.4g}"
+    return short(value, 4, infinity="∞")

@@ -34,13 +34,11 @@ Example:
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import math
 import os
 import re
 import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +46,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stl._names import KEYWORDS, check_signals, did_you_mean
+from stl._output import atomic_write
+from stl._output import short as _num
 from stl.errors import SpecError, STLError, UnknownNameError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -57,7 +58,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["main"]
 
 _PROG = "stl"
-_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # a word of a formula: a name or a keyword
 _SPEC_PATH_RE = re.compile(r"[\w./\\~:-]+\.stl")
 
 
@@ -271,6 +272,8 @@ def _parse_params(items: Sequence[str]) -> dict[str, float]:
         name, value = name.strip(), value.strip()
         if not sep or not _NAME_RE.fullmatch(name):
             raise _UsageError(f"-p expects NAME=VALUE (e.g. -p dmax=10), got {item!r}")
+        if name in KEYWORDS:
+            raise _UsageError(f"-p {name}: {name!r} is a reserved keyword of the STL language, not a parameter")
         try:
             params[name] = float(value)
         except ValueError:
@@ -323,38 +326,21 @@ def _load_formula(text: str, params: dict[str, float]) -> _Loaded:
             names = tuple(sorted(used))
             raise UnknownNameError(
                 f"unknown parameter {name!r} given with -p: the formula does not use it"
-                f"{_did_you_mean(name, names)}",
+                f"{did_you_mean(name, names)}",
                 source=source, name=name, known=names,
             )
     formula = parse(text, params=params or None)
     return _Loaded((_Requirement("phi", formula, 1.0),), text, source, inline=True)
 
 
-def _did_you_mean(name: str, known: Sequence[str]) -> str:
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def _check_signals(formula: Formula, available: Sequence[str], loaded: _Loaded) -> None:
     """Raise UnknownNameError, with a caret at its use, for a signal the trace lacks."""
     try:
-        from stl.spec import check_signals
-    except ImportError:  # pragma: no cover - only while stl.spec is being written
-        check_signals = None
-    if check_signals is not None:
-        try:
-            check_signals(formula, available, text=loaded.text, source=loaded.source)
-        except UnknownNameError as err:
-            if loaded.inline and err.name:
-                err.message += f" (if {err.name!r} is a parameter, give it with -p {err.name}=VALUE)"
-            raise
-        return
-    missing = [s for s in formula.signals if s not in available]
-    if missing:
-        raise UnknownNameError(
-            f"the trace has no signal {missing[0]!r}{_did_you_mean(missing[0], available)}",
-            source=loaded.source, name=missing[0], known=tuple(available),
-        )
+        check_signals(formula, available, text=loaded.text, source=loaded.source)
+    except UnknownNameError as err:
+        if loaded.inline and err.name:
+            err.message += f" (if {err.name!r} is a parameter, give it with -p {err.name}=VALUE)"
+        raise
 
 
 def _warn_short_trace(loaded: _Loaded, trace: Trace) -> None:
@@ -374,14 +360,6 @@ def _warn_short_trace(loaded: _Loaded, trace: Trace) -> None:
 # ---------------------------------------------------------------------------------------------
 # Output
 # ---------------------------------------------------------------------------------------------
-
-
-def _num(value: float) -> str:
-    if math.isnan(value):
-        return "nan"
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return f"{value:.6g}"
 
 
 def _json_number(value: float | None) -> float | str | None:
@@ -477,25 +455,7 @@ def _write_robustness(path: str, trace: Trace, results: Sequence[_Result]) -> No
             f.write(",".join(["time", *names]) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.12g")
 
-    _atomic_write(path, write)
-
-
-def _atomic_write(path: str | os.PathLike[str], write: Any) -> None:
-    """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it over ``path``.
-
-    A reader never sees a half-written file, and a failed write leaves ``path`` untouched.
-    """
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
-                               dir=target.parent if str(target.parent) else ".")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, write, what="--output")
 
 
 def _print_error(err: STLError) -> None:

@@ -18,13 +18,12 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import math
 from collections.abc import Mapping
 from typing import Any
 
-from lark import Lark, Token, Transformer, Tree, v_args
+from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
 from lark.exceptions import (
     LarkError,
     UnexpectedCharacters,
@@ -35,15 +34,11 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from stl import syntax as S
+from stl._names import KEYWORDS, check_name, did_you_mean
+from stl._output import exact as _num
 from stl.errors import STLError, STLSyntaxError, UnknownNameError
 
 __all__ = ["KEYWORDS", "parse", "parse_expr"]
-
-#: Reserved words: none of them can be a signal, parameter, definition or requirement name.
-KEYWORDS: frozenset[str] = frozenset(
-    "G F U H O S always eventually until historically once since not and or implies iff "
-    "true false inf abs param require weight".split()
-)
 
 # What a terminal "is", for messages; string terminals are shown as their text instead.
 _REGEX_NAMES = {
@@ -142,6 +137,10 @@ def _param_values(params: Mapping[str, Any] | None, source: str) -> dict[str, fl
     out: dict[str, float] = {}
     for name, value in (params or {}).items():
         try:
+            check_name(str(name), "parameter")
+        except STLError as err:
+            raise STLError(err.message, source=source) from None
+        try:
             number = float(value)
         except (TypeError, ValueError):
             raise STLError(f"parameter '{name}' must be a number, got {value!r}", source=source) from None
@@ -223,7 +222,7 @@ def _snippet(text: str, span: S.Span | None, fallback: S.Node) -> str:
 
 
 @v_args(meta=True)
-class _Builder(Transformer):
+class _Builder(Transformer_NonRecursive):
     """Lark tree -> :mod:`stl.syntax` nodes, one method per aliased rule."""
 
     def __init__(self, env: Mapping[str, S.Node], text: str, source: str) -> None:
@@ -410,27 +409,12 @@ class _Builder(Transformer):
         known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
         raise self._error(
             f"{what} must be made of numbers and parameters, but '{node.name}' is not a parameter"
-            + _did_you_mean(node.name, known),
+            + did_you_mean(node.name, known),
             node.span,
             UnknownNameError,
             name=node.name,
             known=known,
         )
-
-
-def _num(value: float) -> str:
-    """A bound as the user would write it: ``2``, ``0.5``, ``inf``."""
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return str(int(value)) if value == int(value) and abs(value) < 1e16 else repr(value)
-
-
-def _did_you_mean(name: str, known: tuple[str, ...]) -> str:
-    """`` (did you mean 'x'?)`` for the known names close to ``name``, else ``''``."""
-    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
-    if close:
-        return " (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)"
-    return ""
 
 
 # ---------------------------------------------------------------------------------------------

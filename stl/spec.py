@@ -29,13 +29,21 @@ import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 from lark import Token, Tree
 
+from stl._names import (
+    check_all_signals,
+    check_signals,
+    did_you_mean,
+    unknown_name,
+    unknown_signal_error,
+)
+from stl._output import exact as _num
 from stl.errors import SpecError, STLError, UnknownNameError
-from stl.parser import _build, _did_you_mean, _num, _param_values, _tree
-from stl.syntax import Const, Formula, Node, Span, Var
+from stl.parser import _build, _param_values, _tree
+from stl.syntax import Const, Formula, Node
 
 __all__ = [
     "Requirement",
@@ -130,12 +138,8 @@ class Spec:
         for req in self.requirements:
             if req.name == name:
                 return req
-        raise UnknownNameError(
-            f"unknown requirement '{name}'{_did_you_mean(name, self.names)}; "
-            f"the spec has: {', '.join(self.names)}",
-            name=name,
-            known=self.names,
-            source=self.source,
+        raise unknown_name(
+            "requirement", name, self.names, available="the spec has", source=self.source
         )
 
     def __str__(self) -> str:
@@ -163,7 +167,7 @@ class Spec:
               ...
             stl.errors.UnknownNameError: <spec>:1:14: unknown signal 'speed' (did you mean 'sped'?); available signals: sped
         """
-        _check([r.formula for r in self.requirements], available, self.text, self.source)
+        check_all_signals([r.formula for r in self.requirements], available, self.text, self.source)
 
     def robustness(
         self,
@@ -240,7 +244,7 @@ def parse_spec(
         listing = ", ".join(known) if known else "none"
         raise UnknownNameError(
             f"cannot override parameter '{name}': the spec does not declare it"
-            f"{_did_you_mean(name, known)}; declared parameters: {listing}",
+            f"{did_you_mean(name, known)}; declared parameters: {listing}",
             name=name,
             known=known,
             source=source,
@@ -286,86 +290,6 @@ def load_spec(path: str | Path, params: Mapping[str, float] | None = None) -> Sp
     except OSError as err:
         raise STLError(f"cannot read spec file: {err.strerror or err}", source=source) from None
     return parse_spec(text, params, source=source)
-
-
-def check_signals(
-    formula: Formula, available: Iterable[str], *, text: str | None = None, source: str | None = None
-) -> None:
-    """Raise at the first use of a signal of ``formula`` that is not ``available``.
-
-    Args:
-        formula: a parsed formula (its spans locate the use in ``text``).
-        available: the signal names a trace or a plugin provides.
-        text: the text the formula was parsed from, for the caret context.
-        source: its name (``"<formula>"``, a file name).
-
-    Raises:
-        UnknownNameError: naming the signal, with a did-you-mean over ``available``.
-
-    Example:
-        >>> from stl.parser import parse
-        >>> check_signals(parse("x > 0 & y < 1"), ["x", "y"])  # all there: no error
-        >>> check_signals(parse("x > 0 & y2 < 1"), ["x", "y"], text="x > 0 & y2 < 1")
-        Traceback (most recent call last):
-          ...
-        stl.errors.UnknownNameError: 1:9: unknown signal 'y2' (did you mean 'y'?); available signals: x, y
-    """
-    _check([formula], available, text, source)
-
-
-def unknown_signal_error(
-    name: str,
-    known: Iterable[str],
-    span: Span | None = None,
-    text: str | None = None,
-    source: str | None = None,
-) -> NoReturn:
-    """Raise the UnknownNameError for a signal that a trace or plugin does not provide.
-
-    Args:
-        name: the missing signal.
-        known: the signals that are available (for the did-you-mean and the listing).
-        span: where the signal is used (a :class:`~stl.syntax.Var`'s span), if known.
-        text: the text the span refers to (for ``.context()``).
-        source: the text's name.
-
-    Raises:
-        UnknownNameError: always; ``raise unknown_signal_error(...)`` reads well too.
-
-    Example:
-        >>> unknown_signal_error("spd", ["speed", "dist"])
-        Traceback (most recent call last):
-          ...
-        stl.errors.UnknownNameError: unknown signal 'spd' (did you mean 'speed'?); available signals: dist, speed
-    """
-    known = tuple(sorted(set(known)))
-    listing = ", ".join(known[:20]) + (", ..." if len(known) > 20 else "") if known else "none"
-    raise UnknownNameError(
-        f"unknown signal '{name}'{_did_you_mean(name, known)}; available signals: {listing}",
-        name=name,
-        known=known,
-        source=source,
-        line=span.line if span else None,
-        column=span.column if span else None,
-        text=text,
-    )
-
-
-# ---------------------------------------------------------------------------------------------
-
-
-def _check(formulas: list[Formula], available: Iterable[str], text: str | None, source: str | None) -> None:
-    known = set(available)
-    missing = [n for f in formulas for n in f.walk() if isinstance(n, Var) and n.name not in known]
-    if not missing:
-        return
-    # The first use in the text; uses without a span (built in code) come last, in tree order.
-    order = {id(v): i for i, v in enumerate(missing)}
-    first = min(
-        missing,
-        key=lambda v: (v.span is None, (v.span.line, v.span.column) if v.span else (0, 0), order[id(v)]),
-    )
-    unknown_signal_error(first.name, known, first.span, text, source)
 
 
 class _SpecBuilder:

@@ -26,19 +26,23 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import importlib
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
-if TYPE_CHECKING:  # pragma: no cover
-    pass
+from stl._output import exact as _num
 
 __all__ = [
     "Abs", "Always", "And", "BinOp", "Compare", "Const", "Eventually", "Expr", "FalseF",
     "Formula", "Historically", "Iff", "Implies", "Interval", "Neg", "Node", "Not", "Once", "Or",
-    "Since", "Span", "TrueF", "Until", "Var",
+    "MAX_NESTING", "Since", "Span", "TrueF", "Until", "Var",
 ]
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -53,15 +57,6 @@ class Span:
 
 def _span_field() -> Any:
     return field(default=None, compare=False, repr=False, kw_only=True)
-
-
-def _num(value: float) -> str:
-    """Shortest text that parses back to exactly ``value``."""
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    if value == int(value) and abs(value) < 1e16:
-        return str(int(value))
-    return repr(float(value))
 
 
 @dataclass(frozen=True)
@@ -93,37 +88,184 @@ class Interval:
         return f"[{_num(self.lo)}, {_num(self.hi)}]"
 
 
+MAX_NESTING = 2000
+"""The deepest nesting a formula may have (see :attr:`Node.nesting`); flat chains do not count.
+
+Every operation of the package (parsing, printing, horizons, both backends) walks trees without
+recursion, so the limit is not Python's recursion limit; it keeps formulas within what a
+person writes by a wide margin, and what any recursive code of a user could walk."""
+
+_Piece = Any  # str | tuple[Node, int]: literal text, or a child and the precedence it needs
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _compared_fields(cls: type) -> tuple[str, ...]:
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+    return names
+
+
 class Node:
-    """Base of every AST node (expressions and formulas)."""
+    """Base of every AST node (expressions and formulas).
+
+    Subclasses are ``@dataclass(frozen=True, eq=False)``: equality and hashing are Node's,
+    structural and iterative (hashes are cached), so that trees of any depth compare, hash and
+    memoize in linear time. Each subclass says how it prints with :meth:`_pieces`; everything
+    else (walking, folding, printing) is written once here, without recursion.
+    """
 
     span: Span | None
 
+    #: Binding strength when printed: children that bind looser get parentheses.
+    precedence: ClassVar[int] = 100
+    #: Index of the child that continues a flat chain of the same operator (``a & b & c``),
+    #: which does not count as nesting; ``None`` for nodes that form no chain.
+    _chain: ClassVar[int | None] = None
+
+    def _values(self) -> tuple[Any, ...]:
+        """The compared field values, in field order (children and scalars)."""
+        return tuple(getattr(self, name) for name in _compared_fields(type(self)))
+
     def children(self) -> tuple[Node, ...]:
         """The direct sub-nodes, left to right."""
-        return tuple(v for v in vars(self).values() if isinstance(v, Node))
+        kids = self.__dict__.get("_children")
+        if kids is None:  # nodes are immutable: computed once
+            kids = tuple(v for v in self._values() if isinstance(v, Node))
+            object.__setattr__(self, "_children", kids)
+        return kids
 
     def walk(self) -> Iterator[Node]:
-        """Every node of the tree, parents before children.
+        """Every node of the tree, parents before children (left to right).
 
         Example:
             >>> [type(n).__name__ for n in Not(TrueF()).walk()]
             ['Not', 'TrueF']
         """
-        yield self
-        for child in self.children():
-            yield from child.walk()
+        stack: list[Node] = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(node.children()))
+
+    def fold(self, fn: Callable[[Node, tuple[T, ...]], T]) -> T:
+        """``fn(node, values of its children)`` from the leaves up; the root's value.
+
+        Children are folded before their parent, without recursion (so trees of any depth
+        work); a node object that appears several times in the tree is folded once.
+
+        Example:
+            >>> phi = Always(Compare("<", Var("x"), Const(1.0)), Interval(0.0, 2.0))
+            >>> phi.fold(lambda node, kids: 1 + sum(kids))  # number of nodes
+            4
+        """
+        done: dict[int, T] = {}
+        stack: list[tuple[Node, bool]] = [(self, False)]
+        while stack:
+            node, ready = stack.pop()
+            key = id(node)
+            if key in done:
+                continue
+            kids = node.children()
+            if ready:
+                done[key] = fn(node, tuple(done[id(k)] for k in kids))
+            else:
+                stack.append((node, True))
+                stack.extend((k, False) for k in reversed(kids) if id(k) not in done)
+        return done[id(self)]
 
     @property
     def signals(self) -> tuple[str, ...]:
         """Names of the signals used, sorted."""
         return tuple(sorted({n.name for n in self.walk() if isinstance(n, Var)}))
 
-    # Printing: every node knows its precedence; children that bind looser get parentheses.
-    precedence: ClassVar[int] = 100
+    @property
+    def nesting(self) -> int:
+        """How deeply the tree nests: 0 for a leaf, 1 + the deepest child otherwise.
 
-    def _wrap(self, child: Node, min_prec: int) -> str:
-        text = str(child)
-        return f"({text})" if child.precedence < min_prec else text
+        A flat chain of one operator (``a & b & c``, ``x + 1 + 2``, ``a -> b -> c``) counts as
+        one level, however long: it is written without nesting.
+
+        Example:
+            >>> from stl.parser import parse
+            >>> parse("x > 0 & y > 0 & z > 0").nesting, parse("G(F(x > 0))").nesting
+            (2, 3)
+        """
+
+        def level(node: Node, kids: tuple[int, ...]) -> int:
+            out = 0
+            for k, (child, depth) in enumerate(zip(node.children(), kids)):
+                flat = k == node._chain and type(child) is type(node)
+                out = max(out, depth if flat else depth + 1)
+            return out
+
+        return self.fold(level)
+
+    # -- equality and hashing: structural, iterative, cached ------------------------------------
+
+    def __hash__(self) -> int:
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+
+            def combine(node: Node, kids: tuple[int, ...]) -> int:
+                h = node.__dict__.get("_hash")
+                if h is None:
+                    scalars = tuple(v for v in node._values() if not isinstance(v, Node))
+                    h = hash((type(node).__qualname__, scalars, kids))
+                    object.__setattr__(node, "_hash", h)
+                return h
+
+            cached = self.fold(combine)
+        return cached
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if not isinstance(other, Node):
+            return NotImplemented
+        stack: list[tuple[Node, Node]] = [(self, other)]
+        while stack:
+            a, b = stack.pop()
+            if a is b:
+                continue
+            if type(a) is not type(b) or hash(a) != hash(b):
+                return False
+            for va, vb in zip(a._values(), b._values()):
+                if isinstance(va, Node) and isinstance(vb, Node):
+                    stack.append((va, vb))
+                elif va != vb:
+                    return False
+        return True
+
+    def __getstate__(self) -> dict[str, Any]:
+        # String hashes differ between processes: a cached hash must not travel in a pickle.
+        state = dict(self.__dict__)
+        state.pop("_hash", None)
+        state.pop("_children", None)
+        return state
+
+    # -- printing ----------------------------------------------------------------------------
+
+    def _pieces(self) -> tuple[_Piece, ...]:
+        """The node's text: literal strings and ``(child, min_precedence)`` pairs."""
+        raise NotImplementedError(type(self).__name__)
+
+    def __str__(self) -> str:
+        out: list[str] = []
+        stack: list[_Piece] = [(self, 0)]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, str):
+                out.append(item)
+                continue
+            node, min_prec = item
+            pieces = node._pieces()
+            if node.precedence < min_prec:
+                pieces = ("(", *pieces, ")")
+            stack.extend(reversed(pieces))
+        return "".join(out)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -135,33 +277,33 @@ class Expr(Node):
     """A real-valued term over signals."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Const(Expr):
     """A number."""
 
     value: float
     span: Span | None = _span_field()
 
-    def __str__(self) -> str:
-        return _num(self.value)
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return (_num(self.value),)
 
     @property
     def precedence(self) -> int:  # type: ignore[override]
         return 90 if self.value < 0 else 100  # "-3" needs parentheses under "*" and unary minus
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Var(Expr):
     """A signal, by name."""
 
     name: str
     span: Span | None = _span_field()
 
-    def __str__(self) -> str:
-        return self.name
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return (self.name,)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Neg(Expr):
     """Unary minus."""
 
@@ -169,17 +311,17 @@ class Neg(Expr):
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 90
 
-    def __str__(self) -> str:
+    def _pieces(self) -> tuple[_Piece, ...]:
         if isinstance(self.arg, Const):
             # "-1" reads back as the number -1, so a negated number keeps its parentheses.
-            return f"-({self.arg})"
-        return f"-{self._wrap(self.arg, 91)}"
+            return ("-(", (self.arg, 0), ")")
+        return ("-", (self.arg, 91))
 
 
 _ARITH_PREC = {"+": 70, "-": 70, "*": 80, "/": 80}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BinOp(Expr):
     """``left op right`` with ``op`` one of ``+ - * /`` (left-associative)."""
 
@@ -187,6 +329,7 @@ class BinOp(Expr):
     left: Expr
     right: Expr
     span: Span | None = _span_field()
+    _chain: ClassVar[int | None] = 0
 
     def __post_init__(self) -> None:
         if self.op not in _ARITH_PREC:
@@ -196,25 +339,39 @@ class BinOp(Expr):
     def precedence(self) -> int:  # type: ignore[override]
         return _ARITH_PREC[self.op]
 
-    def __str__(self) -> str:
+    def _pieces(self) -> tuple[_Piece, ...]:
         p = self.precedence
-        return f"{self._wrap(self.left, p)} {self.op} {self._wrap(self.right, p + 1)}"
+        return ((self.left, p), f" {self.op} ", (self.right, p + 1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Abs(Expr):
     """``abs(arg)``."""
 
     arg: Expr
     span: Span | None = _span_field()
 
-    def __str__(self) -> str:
-        return f"abs({self.arg})"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ("abs(", (self.arg, 0), ")")
 
 
 # ---------------------------------------------------------------------------------------------
 # Formulas
 # ---------------------------------------------------------------------------------------------
+
+_EVALUATOR = "stl.backends:evaluate"
+
+
+@functools.cache
+def _evaluator() -> Callable[..., Any]:
+    """The backends' entry point, :func:`stl.backends.evaluate`, looked up by name once.
+
+    The backends are the layer above the syntax (they dispatch on these node classes), so this
+    module must not import them: that would be an import cycle. It names their entry point
+    instead, as a registry names a plugin (``"module:attribute"``).
+    """
+    module, _, attr = _EVALUATOR.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 class Formula(Node):
@@ -224,10 +381,14 @@ class Formula(Node):
     computed by the NumPy backend for arrays and by the torch backend for tensors.
     """
 
+    def _horizon(self, kids: tuple[float, ...]) -> float:
+        """This node's horizon from its children's (expressions count as 0)."""
+        return max(kids, default=0.0)
+
     @property
     def horizon(self) -> float:
         """Future depth: how far past a sample its robustness looks (``inf`` if unbounded)."""
-        return max((c.horizon for c in self.children() if isinstance(c, Formula)), default=0.0)
+        return self.fold(lambda node, kids: node._horizon(kids) if isinstance(node, Formula) else 0.0)
 
     def robustness(
         self,
@@ -253,7 +414,9 @@ class Formula(Node):
 
         Returns:
             robustness of shape ``[..., T]``: a NumPy ``float64`` array for array input, a tensor
-            on the signals' device and dtype for tensor input.
+            on the signals' device and dtype for tensor input. ``[...]`` is the broadcast batch
+            shape of the signals the formula uses; a formula that uses none (``G(true)``) takes
+            that of all the signals given.
 
         Raises:
             UnknownNameError: a signal the formula uses is not in ``signals``.
@@ -265,35 +428,35 @@ class Formula(Node):
             >>> phi.robustness({"x": np.array([0.0, 1.0, 0.0, 0.0])}).tolist()
             [0.5, 0.5, -0.5, -0.5]
         """
-        from stl.backends import evaluate
+        return _evaluator()(
+            self, signals, time, dt=dt, semantics=semantics, temperature=temperature
+        )
 
-        return evaluate(self, signals, time, dt=dt, semantics=semantics, temperature=temperature)
 
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrueF(Formula):
     """``true``: robustness +inf."""
 
     span: Span | None = _span_field()
 
-    def __str__(self) -> str:
-        return "true"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ("true",)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FalseF(Formula):
     """``false``: robustness -inf."""
 
     span: Span | None = _span_field()
 
-    def __str__(self) -> str:
-        return "false"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ("false",)
 
 
 _CMP = ("<", "<=", ">", ">=", "==", "!=")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Compare(Formula):
     """Predicate ``left op right``, ``op`` in ``< <= > >= == !=``.
 
@@ -311,11 +474,11 @@ class Compare(Formula):
         if self.op not in _CMP:
             raise ValueError(f"unknown comparison {self.op!r}")
 
-    def __str__(self) -> str:
-        return f"{self.left} {self.op} {self.right}"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ((self.left, 0), f" {self.op} ", (self.right, 0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Not(Formula):
     """``!arg``."""
 
@@ -323,12 +486,12 @@ class Not(Formula):
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 50
 
-    def __str__(self) -> str:
+    def _pieces(self) -> tuple[_Piece, ...]:
         # Comparisons are parenthesised so that "!(x > 0)" never reads as arithmetic.
-        return f"!{self._wrap(self.arg, 61)}"
+        return ("!", (self.arg, 61))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class And(Formula):
     """``left & right``: robustness ``min``."""
 
@@ -336,12 +499,13 @@ class And(Formula):
     right: Formula
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 30
+    _chain: ClassVar[int | None] = 0
 
-    def __str__(self) -> str:
-        return f"{self._wrap(self.left, 30)} & {self._wrap(self.right, 31)}"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ((self.left, 30), " & ", (self.right, 31))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Or(Formula):
     """``left | right``: robustness ``max``."""
 
@@ -349,12 +513,13 @@ class Or(Formula):
     right: Formula
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 20
+    _chain: ClassVar[int | None] = 0
 
-    def __str__(self) -> str:
-        return f"{self._wrap(self.left, 20)} | {self._wrap(self.right, 21)}"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ((self.left, 20), " | ", (self.right, 21))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Implies(Formula):
     """``left -> right`` (right-associative): robustness ``max(-left, right)``."""
 
@@ -362,12 +527,13 @@ class Implies(Formula):
     right: Formula
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 10
+    _chain: ClassVar[int | None] = 1
 
-    def __str__(self) -> str:
-        return f"{self._wrap(self.left, 11)} -> {self._wrap(self.right, 10)}"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ((self.left, 11), " -> ", (self.right, 10))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Iff(Formula):
     """``left <-> right`` (non-associative): robustness ``min(max(-l, r), max(l, -r))``."""
 
@@ -376,8 +542,8 @@ class Iff(Formula):
     span: Span | None = _span_field()
     precedence: ClassVar[int] = 5
 
-    def __str__(self) -> str:
-        return f"{self._wrap(self.left, 6)} <-> {self._wrap(self.right, 6)}"
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return ((self.left, 6), " <-> ", (self.right, 6))
 
 
 class _Unary(Formula):
@@ -388,9 +554,9 @@ class _Unary(Formula):
     interval: Interval
     precedence: ClassVar[int] = 50
 
-    def __str__(self) -> str:
+    def _pieces(self) -> tuple[_Piece, ...]:
         iv = "" if self.interval.is_full else str(self.interval)
-        return f"{self.keyword}{iv}({self.arg})"
+        return (f"{self.keyword}{iv}(", (self.arg, 0), ")")
 
 
 class _Binary(Formula):
@@ -402,12 +568,12 @@ class _Binary(Formula):
     interval: Interval
     precedence: ClassVar[int] = 40
 
-    def __str__(self) -> str:
+    def _pieces(self) -> tuple[_Piece, ...]:
         iv = "" if self.interval.is_full else str(self.interval)
-        return f"{self._wrap(self.left, 41)} {self.keyword}{iv} {self._wrap(self.right, 41)}"
+        return ((self.left, 41), f" {self.keyword}{iv} ", (self.right, 41))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Always(_Unary):
     """``G[a,b](arg)``: windowed min over the future window ``[t+a, t+b]``."""
 
@@ -416,12 +582,11 @@ class Always(_Unary):
     span: Span | None = _span_field()
     keyword: ClassVar[str] = "G"
 
-    @property
-    def horizon(self) -> float:
-        return self.interval.hi + self.arg.horizon
+    def _horizon(self, kids: tuple[float, ...]) -> float:
+        return self.interval.hi + kids[0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Eventually(_Unary):
     """``F[a,b](arg)``: windowed max over the future window ``[t+a, t+b]``."""
 
@@ -430,12 +595,11 @@ class Eventually(_Unary):
     span: Span | None = _span_field()
     keyword: ClassVar[str] = "F"
 
-    @property
-    def horizon(self) -> float:
-        return self.interval.hi + self.arg.horizon
+    def _horizon(self, kids: tuple[float, ...]) -> float:
+        return self.interval.hi + kids[0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Until(_Binary):
     """``left U[a,b] right``, inclusive (Donzé–Maler) form: see ``docs/semantics.md``."""
 
@@ -445,12 +609,11 @@ class Until(_Binary):
     span: Span | None = _span_field()
     keyword: ClassVar[str] = "U"
 
-    @property
-    def horizon(self) -> float:
-        return self.interval.hi + max(self.left.horizon, self.right.horizon)
+    def _horizon(self, kids: tuple[float, ...]) -> float:
+        return self.interval.hi + max(kids)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Historically(_Unary):
     """``H[a,b](arg)``: windowed min over the past window ``[t-b, t-a]``."""
 
@@ -460,7 +623,7 @@ class Historically(_Unary):
     keyword: ClassVar[str] = "H"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Once(_Unary):
     """``O[a,b](arg)``: windowed max over the past window ``[t-b, t-a]``."""
 
@@ -470,7 +633,7 @@ class Once(_Unary):
     keyword: ClassVar[str] = "O"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Since(_Binary):
     """``left S[a,b] right``: the past mirror of until."""
 

@@ -31,6 +31,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from stl._output import short
 from stl.errors import TraceError
 
 __all__ = ["Trace", "read_csv", "trace_from_arrays"]
@@ -339,7 +340,7 @@ def _make_trace(
 
 
 def _fmt(value: float) -> str:
-    return f"{value:.15g}"
+    return short(value, 15)
 
 
 def _freeze(time: np.ndarray, signals: dict[str, np.ndarray], source: str) -> Trace:

@@ -38,14 +38,10 @@ Example:
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
-from stl.errors import TraceError
-
 __all__ = [
-    "check_time",
     "sample_window",
     "since_unbounded",
     "sliding_max",
@@ -61,55 +57,6 @@ _RTOL = 1e-9
 # ---------------------------------------------------------------------------------------------
 # Geometry
 # ---------------------------------------------------------------------------------------------
-
-
-
-def check_time(time: Any, dt: float | None, n: int | None) -> tuple[np.ndarray | None, float | None]:
-    """Validate the time base of a call: ``(time [T] float64, None)`` or ``(None, dt)``.
-
-    The one place both backends check ``time``/``dt`` (a time tensor must already be on the
-    host). With neither given the period is 1 (times are sample indices).
-
-    Raises:
-        TraceError: both given; a ``dt`` that is not a finite positive number; time stamps that
-            are not a 1-D array of ``n`` finite, strictly increasing numbers.
-
-    Example:
-        >>> check_time(None, 0.5, 3)
-        (None, 0.5)
-        >>> check_time([0.0, 0.5, 2.0], None, 3)[0].tolist()
-        [0.0, 0.5, 2.0]
-    """
-    if time is not None and dt is not None:
-        raise TraceError("give time or dt, not both")
-    if time is None:
-        step = 1.0 if dt is None else dt
-        try:
-            step = float(step)
-        except (TypeError, ValueError):
-            raise TraceError(f"dt must be a positive number, got {dt!r}") from None
-        if not (math.isfinite(step) and step > 0):
-            raise TraceError(f"dt must be a positive number, got {dt!r}")
-        return None, step
-    try:
-        t = np.asarray(time, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TraceError("time must be a sequence of numbers") from None
-    if t.ndim != 1:
-        raise TraceError(f"time must have shape [T], got {list(t.shape)}")
-    if n is not None and len(t) != n:
-        raise TraceError(f"time has {len(t)} stamps but the signals have {n} samples")
-    bad = ~np.isfinite(t)
-    if bad.any():
-        raise TraceError(f"time stamps must be finite (first bad one at sample {int(np.flatnonzero(bad)[0])})")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        k = int(np.flatnonzero(steps <= 0)[0])
-        raise TraceError(
-            f"time must be strictly increasing: time[{k + 1}] = {float(t[k + 1])!r} "
-            f"after time[{k}] = {float(t[k])!r}"
-        )
-    return t, None
 
 
 def time_tolerance(time: np.ndarray) -> float:

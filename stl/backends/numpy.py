@@ -1,8 +1,9 @@
 """Exact robustness on NumPy arrays (offline monitoring), O(T) per operator.
 
-A function of the AST: :func:`robustness` validates the trace, then a dispatch table maps each
-node type to a small evaluator. Every subformula is evaluated once (equal subformulas share the
-result). The semantics is ``docs/semantics.md``; the windowed min/max and until/since kernels are
+A function of the AST: :func:`robustness` validates the trace (``stl.backends._inputs``), then
+the rules table :data:`RULES` (``stl.backends._dispatch``) maps each node type to a small
+evaluator of its operands' values. Every subformula is evaluated once (equal subformulas share
+the result), children first and without recursion, so formulas of any depth evaluate. The semantics is ``docs/semantics.md``; the windowed min/max and until/since kernels are
 in :mod:`stl.backends._windows`.
 
 Arithmetic follows IEEE 754 as NumPy does: ``x / 0`` is ``+-inf`` and ``0 / 0`` is ``nan`` (no
@@ -26,9 +27,11 @@ import numpy as np
 
 from stl import syntax as S
 from stl.backends import _windows as W
+from stl.backends._dispatch import Rules
+from stl.backends._inputs import check_time, trace_shape, used_signals
 from stl.errors import STLError, TraceError
 
-__all__ = ["robustness"]
+__all__ = ["RULES", "robustness"]
 
 
 def robustness(
@@ -72,101 +75,42 @@ def robustness(
             f"semantics {semantics!r} needs torch tensors: the NumPy backend computes only "
             "'exact' robustness (pass torch tensors to use smooth semantics)"
         )
-    used = formula.signals
-    arrays = _signal_arrays(formula, signals, used)
-    n = _trace_length(arrays, signals, time)
-    t = _time_stamps(time, dt, n)
-    try:
-        batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrays.values()))
-    except ValueError:
-        shapes = ", ".join(f"{k}: {list(v.shape)}" for k, v in arrays.items())
-        raise TraceError(f"signal batch shapes do not broadcast together ({shapes})") from None
+    arrays = _signal_arrays(used_signals(formula, signals))
+    shape = trace_shape({k: v.shape for k, v in arrays.items()}, signals, time)
+    t, step = check_time(time, dt, shape[-1])
+    if t is None:
+        t = np.arange(shape[-1], dtype=np.float64) * step
     ctx = _Context(arrays, t)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        out = ctx.eval(formula)
-    return np.array(np.broadcast_to(out, batch + (n,)), dtype=np.float64)
+        out = RULES.evaluate(formula, ctx)
+    return np.array(np.broadcast_to(out, shape), dtype=np.float64)
 
 
-# ---------------------------------------------------------------------------------------------
-# Input checks
-# ---------------------------------------------------------------------------------------------
-
-
-def _signal_arrays(
-    formula: S.Formula, signals: Mapping[str, Any], used: tuple[str, ...]
-) -> dict[str, np.ndarray]:
-    if any(name not in signals for name in used):
-        # One message for the whole package: the first use, did-you-mean, the available names.
-        from stl.spec import check_signals
-
-        check_signals(formula, [str(k) for k in signals])
+def _signal_arrays(used: dict[str, Any]) -> dict[str, np.ndarray]:
     arrays = {}
-    for name in used:
+    for name, value in used.items():
         try:
-            value = np.asarray(signals[name], dtype=np.float64)
+            arrays[name] = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
             raise TraceError(f"signal {name!r} is not an array of numbers") from None
-        if value.ndim == 0:
-            raise TraceError(f"signal {name!r} is a scalar; expected shape [..., T]")
-        arrays[name] = value
     return arrays
 
 
-def _trace_length(arrays: dict[str, np.ndarray], signals: Mapping[str, Any], time: Any) -> int:
-    lengths = {k: v.shape[-1] for k, v in arrays.items()}
-    if time is not None:
-        n = int(np.shape(time)[0]) if np.ndim(time) == 1 else -1
-        if n < 0:
-            raise TraceError(f"time must be 1-D, got shape {list(np.shape(time))}")
-    elif lengths:
-        n = next(iter(lengths.values()))
-    else:
-        # No signal used (e.g. "true"): take the length of whatever was passed.
-        others = [np.shape(v)[-1] for v in signals.values() if np.ndim(v) >= 1]
-        if not others:
-            raise TraceError("cannot tell the trace length: give time or at least one signal")
-        n = int(others[0])
-    for name, m in lengths.items():
-        if m != n:
-            what = "time has" if time is not None else f"signal {next(iter(lengths))!r} has"
-            raise TraceError(f"signal {name!r} has {m} samples but {what} {n}")
-    if n == 0:
-        raise TraceError("the trace has no samples")
-    return n
-
-
-def _time_stamps(time: Any, dt: float | None, n: int) -> np.ndarray:
-    t, step = W.check_time(time, dt, n)
-    return np.arange(n, dtype=np.float64) * step if t is None else t
-
-
 # ---------------------------------------------------------------------------------------------
-# Evaluation: one function per node type
+# Evaluation: one rule per node type
 # ---------------------------------------------------------------------------------------------
 
 
 class _Context:
-    """Signals, time and the memo of one evaluation; ``eval`` dispatches on the node type."""
+    """The signals and time of one evaluation."""
 
     def __init__(self, signals: dict[str, np.ndarray], time: np.ndarray) -> None:
         self.signals = signals
         self.time = time
         self.n = time.shape[0]
-        self.memo: dict[S.Node, np.ndarray] = {}
 
-    def eval(self, node: S.Node) -> np.ndarray:
-        out = self.memo.get(node)
-        if out is None:
-            try:
-                rule = _RULES[type(node)]
-            except KeyError:
-                raise STLError(f"the NumPy backend cannot evaluate {type(node).__name__}") from None
-            out = self.memo[node] = rule(self, node)
-        return out
-
-    def signal(self, node: S.Node) -> np.ndarray:
-        """``eval(node)`` with at least the trace dimension (constants are 0-d until here)."""
-        x = self.eval(node)
+    def signal(self, x: np.ndarray) -> np.ndarray:
+        """``x`` with at least the trace dimension (constants are 0-d until here)."""
         return x if x.ndim else np.broadcast_to(x, (self.n,))
 
     def windowed(self, x: np.ndarray, interval: S.Interval, past: bool, op, fill: float):
@@ -180,11 +124,18 @@ class _Context:
         return W.sliding_min(x, lo, hi) if op is np.minimum else W.sliding_max(x, lo, hi)
 
 
+RULES = Rules("NumPy backend")
+"""Node class -> ``rule(ctx, node, *operand values)``; values are float64 arrays ``[..., T]``
+(or 0-d for constants)."""
+
+
+@RULES.rule(S.Const)
 def _const(ctx: _Context, node: S.Const) -> np.ndarray:
     # A 0-d array: it broadcasts against signals, and temporal operators expand it to [T].
     return np.array(float(node.value))
 
 
+@RULES.rule(S.Var)
 def _var(ctx: _Context, node: S.Var) -> np.ndarray:
     return ctx.signals[node.name]
 
@@ -192,12 +143,33 @@ def _var(ctx: _Context, node: S.Var) -> np.ndarray:
 _ARITH: dict[str, Callable] = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide}
 
 
-def _binop(ctx: _Context, node: S.BinOp) -> np.ndarray:
-    return _ARITH[node.op](ctx.eval(node.left), ctx.eval(node.right))
+@RULES.rule(S.BinOp)
+def _binop(ctx: _Context, node: S.BinOp, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    return _ARITH[node.op](left, right)
 
 
-def _compare(ctx: _Context, node: S.Compare) -> np.ndarray:
-    left, right = ctx.eval(node.left), ctx.eval(node.right)
+@RULES.rule(S.Neg, S.Not)
+def _neg(ctx: _Context, node: S.Node, x: np.ndarray) -> np.ndarray:
+    return -x
+
+
+@RULES.rule(S.Abs)
+def _abs(ctx: _Context, node: S.Abs, x: np.ndarray) -> np.ndarray:
+    return np.abs(x)
+
+
+@RULES.rule(S.TrueF)
+def _true(ctx: _Context, node: S.TrueF) -> np.ndarray:
+    return np.array(math.inf)
+
+
+@RULES.rule(S.FalseF)
+def _false(ctx: _Context, node: S.FalseF) -> np.ndarray:
+    return np.array(-math.inf)
+
+
+@RULES.rule(S.Compare)
+def _compare(ctx: _Context, node: S.Compare, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     if node.op in ("<", "<="):
         return right - left
     if node.op in (">", ">="):
@@ -207,24 +179,46 @@ def _compare(ctx: _Context, node: S.Compare) -> np.ndarray:
     return np.abs(left - right)
 
 
-def _iff(ctx: _Context, node: S.Iff) -> np.ndarray:
-    a, b = ctx.eval(node.left), ctx.eval(node.right)
+@RULES.rule(S.And)
+def _and(ctx: _Context, node: S.And, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.minimum(a, b)
+
+
+@RULES.rule(S.Or)
+def _or(ctx: _Context, node: S.Or, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.maximum(a, b)
+
+
+@RULES.rule(S.Implies)
+def _implies(ctx: _Context, node: S.Implies, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.maximum(-a, b)
+
+
+@RULES.rule(S.Iff)
+def _iff(ctx: _Context, node: S.Iff, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(-a, b), np.maximum(a, -b))
 
 
 def _temporal(op, fill: float, past: bool):
-    def rule(ctx: _Context, node) -> np.ndarray:
-        return ctx.windowed(ctx.signal(node.arg), node.interval, past, op, fill)
+    def rule(ctx: _Context, node, x: np.ndarray) -> np.ndarray:
+        return ctx.windowed(ctx.signal(x), node.interval, past, op, fill)
 
     return rule
 
 
-def _until(ctx: _Context, node: S.Until) -> np.ndarray:
+RULES.rule(S.Always)(_temporal(np.minimum, math.inf, past=False))
+RULES.rule(S.Eventually)(_temporal(np.maximum, -math.inf, past=False))
+RULES.rule(S.Historically)(_temporal(np.minimum, math.inf, past=True))
+RULES.rule(S.Once)(_temporal(np.maximum, -math.inf, past=True))
+
+
+@RULES.rule(S.Until)
+def _until(ctx: _Context, node: S.Until, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
     """``min(min phi[i .. j0-1], U_inf[j0], max psi[j0 .. j1])`` for the window ``j0 .. j1``.
 
     See ``docs/semantics.md`` for the proof; an empty window gives ``max psi = -inf``.
     """
-    phi, psi = np.broadcast_arrays(ctx.signal(node.left), ctx.signal(node.right))
+    phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
     iv = node.interval
     unbounded = W.until_unbounded(phi, psi)
     offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=False)
@@ -242,9 +236,10 @@ def _until(ctx: _Context, node: S.Until) -> np.ndarray:
     return np.minimum(np.minimum(before, at_start), best)
 
 
-def _since(ctx: _Context, node: S.Since) -> np.ndarray:
+@RULES.rule(S.Since)
+def _since(ctx: _Context, node: S.Since, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
     """Mirror of :func:`_until`: ``min(min phi[j1+1 .. i], S_inf[j1], max psi[j0 .. j1])``."""
-    phi, psi = np.broadcast_arrays(ctx.signal(node.left), ctx.signal(node.right))
+    phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
     iv = node.interval
     unbounded = W.since_unbounded(phi, psi)
     offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=True)
@@ -269,26 +264,3 @@ def _take(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     out = x[..., np.clip(idx, 0, n - 1)]
     out[..., ~inside] = -math.inf
     return out
-
-
-_RULES: dict[type, Callable[[_Context, Any], np.ndarray]] = {
-    S.Const: _const,
-    S.Var: _var,
-    S.Neg: lambda ctx, node: -ctx.eval(node.arg),
-    S.Abs: lambda ctx, node: np.abs(ctx.eval(node.arg)),
-    S.BinOp: _binop,
-    S.TrueF: lambda ctx, node: np.array(math.inf),
-    S.FalseF: lambda ctx, node: np.array(-math.inf),
-    S.Compare: _compare,
-    S.Not: lambda ctx, node: -ctx.eval(node.arg),
-    S.And: lambda ctx, node: np.minimum(ctx.eval(node.left), ctx.eval(node.right)),
-    S.Or: lambda ctx, node: np.maximum(ctx.eval(node.left), ctx.eval(node.right)),
-    S.Implies: lambda ctx, node: np.maximum(-ctx.eval(node.left), ctx.eval(node.right)),
-    S.Iff: _iff,
-    S.Always: _temporal(np.minimum, math.inf, past=False),
-    S.Eventually: _temporal(np.maximum, -math.inf, past=False),
-    S.Historically: _temporal(np.minimum, math.inf, past=True),
-    S.Once: _temporal(np.maximum, -math.inf, past=True),
-    S.Until: _until,
-    S.Since: _since,
-}

@@ -22,7 +22,6 @@ doubling table (``stl.backends._torch_windows``); ``until`` and ``since`` never 
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -33,11 +32,13 @@ import torch
 from torch import Tensor
 
 from stl import syntax as S
+from stl._names import did_you_mean
 from stl.backends import _torch_windows as W
-from stl.backends._windows import check_time
+from stl.backends._dispatch import Rules
+from stl.backends._inputs import check_time, trace_shape, used_signals
 from stl.errors import STLError, TraceError
 
-__all__ = ["DEFAULT_TEMPERATURE", "SEMANTICS", "robustness", "sliding_robustness"]
+__all__ = ["DEFAULT_TEMPERATURE", "FIRST", "RULES", "SEMANTICS", "robustness", "sliding_robustness"]
 
 SEMANTICS = ("exact", "smooth", "lse", "softmax")
 """The semantics this backend knows; every one but ``exact`` is smooth."""
@@ -92,7 +93,7 @@ def robustness(
         True
     """
     ctx = _context(formula, signals, time, dt, semantics, temperature)
-    lo, _ = _eval(formula, ctx)
+    lo, _ = RULES.evaluate(formula, ctx, ctx.memo)
     return lo
 
 
@@ -135,17 +136,17 @@ def sliding_robustness(
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)):
         raise TraceError(f"window must be an integer number of samples, got {window!r}")
-    tensors = _as_tensors(formula, signals)
+    tensors = _as_tensors(used_signals(formula, signals), signals)
     if not tensors:  # no signal used: slide whatever was passed, for its shape
         tensors = {k: v for k, v in signals.items() if isinstance(v, Tensor) and v.dim() >= 1}
     if not tensors:
         raise TraceError("sliding_robustness needs at least one signal tensor of shape [..., T]")
-    T = _broadcast_shape(tensors)[-1]
+    T = trace_shape({k: tuple(v.shape) for k, v in tensors.items()}, {}, None)[-1]
     if not 1 <= window <= T:
         raise TraceError(f"window must be between 1 and the trace length {T}, got {window}")
     unfolded = {name: x.unfold(-1, int(window), 1) for name, x in tensors.items()}
     ctx = _context(formula, unfolded, None, dt, semantics, temperature)
-    return _first(formula, ctx)[0][..., 0]
+    return FIRST.evaluate(formula, ctx)[0][..., 0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -163,6 +164,7 @@ class _Context:
     semantics: str
     temperature: float
     windows: dict = field(default_factory=dict)
+    memo: dict = field(default_factory=dict)  # node -> value under RULES, shared by FIRST
 
     @property
     def T(self) -> int:
@@ -179,15 +181,8 @@ class _Context:
         return self.windows[key]
 
 
-def _as_tensors(formula: S.Formula, signals: Mapping[str, Any]) -> dict[str, Tensor]:
-    if not isinstance(signals, Mapping):
-        raise TraceError(f"signals must be a mapping of name -> tensor, got {type(signals).__name__}")
-    if any(name not in signals for name in formula.signals):
-        # One message for the whole package: the first use, did-you-mean, the known names.
-        from stl.spec import check_signals
-
-        check_signals(formula, [str(k) for k in signals])
-    used = {name: signals[name] for name in formula.signals}
+def _as_tensors(used: Mapping[str, Any], signals: Mapping[str, Any]) -> dict[str, Tensor]:
+    """The used signals as tensors of one floating dtype, on the device of the given tensors."""
     tensors = [v for v in used.values() if isinstance(v, Tensor)]
     if not tensors:
         tensors = [v for v in signals.values() if isinstance(v, Tensor)]
@@ -199,12 +194,9 @@ def _as_tensors(formula: S.Formula, signals: Mapping[str, Any]) -> dict[str, Ten
     out = {}
     for name, value in used.items():
         try:
-            x = torch.as_tensor(value, device=device).to(dtype)
+            out[name] = torch.as_tensor(value, device=device).to(dtype)
         except (TypeError, ValueError, RuntimeError) as err:
             raise TraceError(f"signal {name!r} is not numeric: {err}") from None
-        if x.dim() == 0:
-            raise TraceError(f"signal {name!r} must have shape [..., T], got a scalar")
-        out[name] = x
     return out
 
 
@@ -217,38 +209,12 @@ def _float_dtype(tensors: list[Tensor]) -> torch.dtype:
     return dtype
 
 
-def _broadcast_shape(tensors: Mapping[str, Tensor]) -> tuple[int, ...]:
-    if not tensors:
-        return ()
-    lengths = {name: t.shape[-1] for name, t in tensors.items()}
-    first = next(iter(lengths))
-    for name, n in lengths.items():
-        if n != lengths[first]:
-            raise TraceError(f"signal {name!r} has {n} samples but signal {first!r} has {lengths[first]}")
-    if lengths[first] < 1:
-        raise TraceError("the trace has no samples")
-    try:
-        batch = tuple(torch.broadcast_shapes(*(t.shape[:-1] for t in tensors.values())))
-    except RuntimeError:
-        shapes = ", ".join(f"{n}: {list(t.shape)}" for n, t in tensors.items())
-        raise TraceError(f"signal batch shapes do not broadcast together ({shapes})") from None
-    return (*batch, lengths[first])
-
-
-def _check_time(time: Any, dt: float | None, T: int | None) -> tuple[np.ndarray | None, float]:
-    if isinstance(time, Tensor):
-        time = time.detach().cpu().numpy()  # time is host-side data: moved once, here
-    t, step = check_time(time, dt, T)
-    return (None, step) if t is None else (t, 1.0)
-
-
 def _context(formula, signals, time, dt, semantics, temperature) -> _Context:
-    if not isinstance(formula, S.Formula):
-        raise STLError(f"expected a Formula, got {type(formula).__name__}")
     if semantics not in SEMANTICS:
-        close = difflib.get_close_matches(str(semantics), SEMANTICS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise STLError(f"unknown semantics {semantics!r}: expected one of {', '.join(SEMANTICS)}{hint}")
+        raise STLError(
+            f"unknown semantics {semantics!r}{did_you_mean(str(semantics), SEMANTICS)}; "
+            f"expected one of {', '.join(SEMANTICS)}"
+        )
     if temperature is None:
         temperature = DEFAULT_TEMPERATURE
     try:
@@ -257,26 +223,19 @@ def _context(formula, signals, time, dt, semantics, temperature) -> _Context:
         raise STLError(f"temperature must be a positive number, got {temperature!r}") from None
     if not (temperature > 0 and math.isfinite(temperature)):
         raise STLError(f"temperature must be a positive finite number, got {temperature!r}")
-    tensors = _as_tensors(formula, signals)
+    tensors = _as_tensors(used_signals(formula, signals), signals)
+    shape = trace_shape({k: tuple(v.shape) for k, v in tensors.items()}, signals, time)
     if tensors:
-        shape = _broadcast_shape(tensors)
         like = next(iter(tensors.values())).new_zeros(())
-    else:  # no signal used (e.g. "true"): the shape of whatever was passed, or of time
-        others = [v for v in signals.values() if np.ndim(v) >= 1]
-        if others:
-            first = others[0]
-            shape = tuple(first.shape) if isinstance(first, Tensor) else tuple(np.shape(first))
-            like = first.new_zeros(()) if isinstance(first, Tensor) else torch.zeros(())
-            if not like.dtype.is_floating_point:
-                like = like.to(torch.get_default_dtype())
-        elif time is not None and np.ndim(time) == 1 and len(time) > 0:
-            shape, like = (len(time),), torch.zeros(())
-        else:
-            raise TraceError("cannot tell the trace length: give time or at least one signal")
-        if shape[-1] < 1:
-            raise TraceError("the trace has no samples")
-    t, step = _check_time(time, dt, shape[-1])
-    return _Context(shape, like, tensors, t, step, semantics, temperature)
+    else:  # no signal used (e.g. "true"): the dtype and device of whatever tensor was passed
+        given = [v for v in signals.values() if isinstance(v, Tensor)]
+        like = given[0].new_zeros(()) if given else torch.zeros(())
+        if not like.dtype.is_floating_point:
+            like = like.to(torch.get_default_dtype())
+    if isinstance(time, Tensor):
+        time = time.detach().cpu().numpy()  # time is host-side data: moved once, here
+    t, step = check_time(time, dt, shape[-1])
+    return _Context(shape, like, tensors, t, 1.0 if step is None else step, semantics, temperature)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -287,29 +246,40 @@ def _context(formula, signals, time, dt, semantics, temperature) -> _Context:
 Pair = tuple[Tensor, Tensor]
 
 
-def _expr(node: S.Expr, ctx: _Context) -> Tensor:
-    if isinstance(node, S.Const):
-        return ctx.like.new_tensor(float(node.value))
-    if isinstance(node, S.Var):
-        return ctx.signals[node.name]
-    if isinstance(node, S.Neg):
-        return -_expr(node.arg, ctx)
-    if isinstance(node, S.Abs):
-        return _expr(node.arg, ctx).abs()
-    if isinstance(node, S.BinOp):
-        left, right = _expr(node.left, ctx), _expr(node.right, ctx)
-        if node.op == "+":
-            return left + right
-        if node.op == "-":
-            return left - right
-        if node.op == "*":
-            return left * right
-        return left / right
-    raise STLError(f"the torch backend cannot evaluate expression {type(node).__name__}")
+RULES = Rules("torch backend")
+"""Node class -> ``rule(ctx, node, *operand values)``: expressions give tensors, formulas
+(lower, upper) pairs."""
+
+_ARITH = {"+": torch.add, "-": torch.sub, "*": torch.mul, "/": torch.div}
 
 
-def _compare(node: S.Compare, ctx: _Context) -> Tensor:
-    left, right = _expr(node.left, ctx), _expr(node.right, ctx)
+@RULES.rule(S.Const)
+def _const(ctx: _Context, node: S.Const) -> Tensor:
+    return ctx.like.new_tensor(float(node.value))
+
+
+@RULES.rule(S.Var)
+def _var(ctx: _Context, node: S.Var) -> Tensor:
+    return ctx.signals[node.name]
+
+
+@RULES.rule(S.Neg)
+def _minus(ctx: _Context, node: S.Neg, x: Tensor) -> Tensor:
+    return -x
+
+
+@RULES.rule(S.Abs)
+def _abs(ctx: _Context, node: S.Abs, x: Tensor) -> Tensor:
+    return x.abs()
+
+
+@RULES.rule(S.BinOp)
+def _binop(ctx: _Context, node: S.BinOp, left: Tensor, right: Tensor) -> Tensor:
+    return _ARITH[node.op](left, right)
+
+
+@RULES.rule(S.Compare)
+def _compare(ctx: _Context, node: S.Compare, left: Tensor, right: Tensor) -> Pair:
     if node.op in ("<", "<="):
         r = right - left
     elif node.op in (">", ">="):
@@ -318,48 +288,76 @@ def _compare(node: S.Compare, ctx: _Context) -> Tensor:
         r = -(left - right).abs()
     else:
         r = (left - right).abs()
-    return torch.broadcast_to(r, ctx.shape)
+    return _same(torch.broadcast_to(r, ctx.shape))
 
 
 def _same(x: Tensor) -> Pair:
     return x, x
 
 
-def _eval(node: S.Formula, ctx: _Context) -> Pair:
-    if isinstance(node, S.Compare):
-        return _same(_compare(node, ctx))
-    if isinstance(node, S.TrueF):
-        return _same(ctx.like.new_full(ctx.shape, math.inf))
-    if isinstance(node, S.FalseF):
-        return _same(ctx.like.new_full(ctx.shape, -math.inf))
-    if isinstance(node, S.Not):
-        return _neg(_eval(node.arg, ctx))
-    if isinstance(node, S.And):
-        return _binary(_eval(node.left, ctx), _eval(node.right, ctx), ctx, is_min=True)
-    if isinstance(node, S.Or):
-        return _binary(_eval(node.left, ctx), _eval(node.right, ctx), ctx, is_min=False)
-    if isinstance(node, S.Implies):
-        return _binary(_neg(_eval(node.left, ctx)), _eval(node.right, ctx), ctx, is_min=False)
-    if isinstance(node, S.Iff):
-        a, b = _eval(node.left, ctx), _eval(node.right, ctx)
-        fwd = _binary(_neg(a), b, ctx, is_min=False)
-        bwd = _binary(a, _neg(b), ctx, is_min=False)
-        return _binary(fwd, bwd, ctx, is_min=True)
-    if isinstance(node, (S.Always, S.Eventually, S.Historically, S.Once)):
-        past = isinstance(node, (S.Historically, S.Once))
-        win = ctx.window(node.interval, past)
-        is_min = isinstance(node, (S.Always, S.Historically))
-        return _windowed(_eval(node.arg, ctx), win, ctx, is_min)
-    if isinstance(node, (S.Until, S.Since)):
-        past = isinstance(node, S.Since)
-        win = ctx.window(node.interval, past)
-        phi, psi = _eval(node.left, ctx), _eval(node.right, ctx)
-        if past:  # since is until on the time-reversed trace
-            flip = lambda p: tuple(torch.flip(t, (-1,)) for t in p)  # noqa: E731
-            out = _until(flip(phi), flip(psi), win.flipped(), ctx)
-            return flip(out)  # type: ignore[return-value]
-        return _until(phi, psi, win, ctx)
-    raise STLError(f"the torch backend cannot evaluate formula {type(node).__name__}")
+@RULES.rule(S.TrueF)
+def _true(ctx: _Context, node: S.TrueF) -> Pair:
+    return _same(ctx.like.new_full(ctx.shape, math.inf))
+
+
+@RULES.rule(S.FalseF)
+def _false(ctx: _Context, node: S.FalseF) -> Pair:
+    return _same(ctx.like.new_full(ctx.shape, -math.inf))
+
+
+@RULES.rule(S.Not)
+def _not(ctx: _Context, node: S.Not, p: Pair) -> Pair:
+    return _neg(p)
+
+
+@RULES.rule(S.And)
+def _and(ctx: _Context, node: S.And, p: Pair, q: Pair) -> Pair:
+    return _binary(p, q, ctx, is_min=True)
+
+
+@RULES.rule(S.Or)
+def _or(ctx: _Context, node: S.Or, p: Pair, q: Pair) -> Pair:
+    return _binary(p, q, ctx, is_min=False)
+
+
+@RULES.rule(S.Implies)
+def _implies(ctx: _Context, node: S.Implies, p: Pair, q: Pair) -> Pair:
+    return _binary(_neg(p), q, ctx, is_min=False)
+
+
+@RULES.rule(S.Iff)
+def _iff(ctx: _Context, node: S.Iff, a: Pair, b: Pair) -> Pair:
+    fwd = _binary(_neg(a), b, ctx, is_min=False)
+    bwd = _binary(a, _neg(b), ctx, is_min=False)
+    return _binary(fwd, bwd, ctx, is_min=True)
+
+
+def _temporal(is_min: bool, past: bool):
+    def rule(ctx: _Context, node, p: Pair) -> Pair:
+        return _windowed(p, ctx.window(node.interval, past), ctx, is_min)
+
+    return rule
+
+
+RULES.rule(S.Always)(_temporal(is_min=True, past=False))
+RULES.rule(S.Eventually)(_temporal(is_min=False, past=False))
+RULES.rule(S.Historically)(_temporal(is_min=True, past=True))
+RULES.rule(S.Once)(_temporal(is_min=False, past=True))
+
+
+@RULES.rule(S.Until)
+def _until_rule(ctx: _Context, node: S.Until, phi: Pair, psi: Pair) -> Pair:
+    return _until(phi, psi, ctx.window(node.interval, False), ctx)
+
+
+@RULES.rule(S.Since)
+def _since_rule(ctx: _Context, node: S.Since, phi: Pair, psi: Pair) -> Pair:
+    # since is until on the time-reversed trace
+    def flip(p: Pair) -> Pair:
+        return torch.flip(p[0], (-1,)), torch.flip(p[1], (-1,))
+
+    win = ctx.window(node.interval, True)
+    return flip(_until(flip(phi), flip(psi), win.flipped(), ctx))
 
 
 def _neg(p: Pair) -> Pair:
@@ -484,23 +482,29 @@ def _until(phi: Pair, psi: Pair, win: W.Window, ctx: _Context) -> Pair:
 # window (a plain reduction over the last dimension) instead of every window.
 
 
-def _first(node: S.Formula, ctx: _Context) -> Pair:
-    """The pair of ``node`` at sample 0 only, shape ``[..., 1]``."""
-    if isinstance(node, S.Not):
-        return _neg(_first(node.arg, ctx))
-    if isinstance(node, (S.And, S.Or)):
-        is_min = isinstance(node, S.And)
-        return _binary(_first(node.left, ctx), _first(node.right, ctx), ctx, is_min=is_min)
-    if isinstance(node, S.Implies):
-        return _binary(_neg(_first(node.left, ctx)), _first(node.right, ctx), ctx, is_min=False)
-    if isinstance(node, (S.Always, S.Eventually)):
-        win = ctx.window(node.interval, False)
-        lo, n = int(win.lo[0]), int(win.length[0])
-        is_min = isinstance(node, S.Always)
-        p = _eval(node.arg, ctx)
-        return _reduce_first(tuple(t[..., lo : lo + n] for t in p), n, ctx, is_min)  # type: ignore[arg-type]
-    lo, up = _eval(node, ctx)
+def _first_by_slicing(ctx: _Context, node: S.Node) -> Pair:
+    lo, up = RULES.evaluate(node, ctx, ctx.memo)
     return (lo[..., :1], lo[..., :1]) if lo is up else (lo[..., :1], up[..., :1])
+
+
+FIRST = Rules("torch backend (first sample)", fallback=_first_by_slicing)
+"""The pair of a node at sample 0 only, shape ``[..., 1]``: the connectives at the top combine
+their operands' first samples, the top temporal operators reduce one window, and any other node
+is evaluated whole (with :data:`RULES`) and sliced."""
+
+FIRST.rule(S.Not)(_not)
+FIRST.rule(S.And)(_and)
+FIRST.rule(S.Or)(_or)
+FIRST.rule(S.Implies)(_implies)
+
+
+@FIRST.rule(S.Always, S.Eventually, operands=False)
+def _first_window(ctx: _Context, node: S._Unary) -> Pair:
+    win = ctx.window(node.interval, False)
+    lo, n = int(win.lo[0]), int(win.length[0])
+    p = RULES.evaluate(node.arg, ctx, ctx.memo)
+    is_min = isinstance(node, S.Always)
+    return _reduce_first(tuple(t[..., lo : lo + n] for t in p), n, ctx, is_min)  # type: ignore[arg-type]
 
 
 def _reduce_first(p: Pair, n: int, ctx: _Context, is_min: bool) -> Pair:

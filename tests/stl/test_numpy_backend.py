@@ -197,10 +197,18 @@ def test_shared_subformula_evaluated_once(monkeypatch):
     from stl.backends import numpy as backend
 
     calls = []
-    original = backend._RULES[S.Compare]
-    monkeypatch.setitem(backend._RULES, S.Compare, lambda ctx, node: calls.append(node) or original(ctx, node))
+    counting = backend.RULES.derive("counting NumPy backend")
+
+    @counting.rule(S.Compare)
+    def _(ctx, node, left, right):
+        calls.append(node)
+        return backend._compare(ctx, node, left, right)
+
+    monkeypatch.setattr(backend, "RULES", counting)
     p = S.Compare(">", S.Var("x"), S.Const(0.0))
-    phi = S.And(S.Always(p, S.Interval(0, 1)), S.Or(p, S.Eventually(p)))
+    # Equal but distinct objects count as the same subformula.
+    q = S.Compare(">", S.Var("x"), S.Const(0.0))
+    phi = S.And(S.Always(p, S.Interval(0, 1)), S.Or(q, S.Eventually(p)))
     robustness(phi, {"x": np.arange(5.0)})
     assert calls == [p]
 
