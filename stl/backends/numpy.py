@@ -78,11 +78,11 @@ def robustness(
     arrays = _signal_arrays(used_signals(formula, signals))
     shape = trace_shape({k: v.shape for k, v in arrays.items()}, signals, time)
     t, step = check_time(time, dt, shape[-1])
-    if t is None:
-        t = np.arange(shape[-1], dtype=np.float64) * step
-    ctx = _Context(arrays, t)
+    ctx = _Context(arrays, shape[-1], t, step)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         out = RULES.evaluate(formula, ctx)
+    if out.shape == shape and out.dtype == np.float64 and ctx.owns(out):
+        return out
     return np.array(np.broadcast_to(out, shape), dtype=np.float64)
 
 
@@ -102,12 +102,33 @@ def _signal_arrays(used: dict[str, Any]) -> dict[str, np.ndarray]:
 
 
 class _Context:
-    """The signals and time of one evaluation."""
+    """The signals and time base of one evaluation."""
 
-    def __init__(self, signals: dict[str, np.ndarray], time: np.ndarray) -> None:
+    def __init__(
+        self, signals: dict[str, np.ndarray], n: int, time: np.ndarray | None, dt: float | None
+    ) -> None:
         self.signals = signals
-        self.time = time
-        self.n = time.shape[0]
+        self.n = n
+        self._time = time
+        self.dt = dt  # the period when time is uniform by construction (time=None)
+
+    @property
+    def time(self) -> np.ndarray:
+        """The time stamps, built only when a window needs them (not for uniform offsets)."""
+        if self._time is None:
+            assert self.dt is not None
+            self._time = np.arange(self.n, dtype=np.float64) * self.dt
+        return self._time
+
+    def owns(self, out: np.ndarray) -> bool:
+        """True if ``out`` shares no memory with the caller's signals (it may be returned)."""
+        return out.flags.owndata and not any(out is a for a in self.signals.values())
+
+    def offsets(self, interval: S.Interval, past: bool) -> tuple[int, int] | None:
+        """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) for ``dt`` traces."""
+        if self.dt is not None:
+            return W.uniform_window(self.n, self.dt, interval.lo, interval.hi, past)
+        return W.sample_window(self.time, interval.lo, interval.hi, past)
 
     def signal(self, x: np.ndarray) -> np.ndarray:
         """``x`` with at least the trace dimension (constants are 0-d until here)."""
@@ -115,7 +136,7 @@ class _Context:
 
     def windowed(self, x: np.ndarray, interval: S.Interval, past: bool, op, fill: float):
         """Windowed reduce of ``x`` over the window ``interval`` of every sample."""
-        offsets = W.sample_window(self.time, interval.lo, interval.hi, past)
+        offsets = self.offsets(interval, past)
         if offsets is not None:
             ka, kb = offsets
             c, e = (-kb, -ka) if past else (ka, kb)
@@ -221,7 +242,7 @@ def _until(ctx: _Context, node: S.Until, phi: np.ndarray, psi: np.ndarray) -> np
     phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
     iv = node.interval
     unbounded = W.until_unbounded(phi, psi)
-    offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=False)
+    offsets = ctx.offsets(iv, past=False)
     if offsets is not None:
         ka, kb = offsets
         before = W.sliding_offsets(phi, 0, ka - 1, np.minimum, math.inf)
@@ -242,7 +263,7 @@ def _since(ctx: _Context, node: S.Since, phi: np.ndarray, psi: np.ndarray) -> np
     phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
     iv = node.interval
     unbounded = W.since_unbounded(phi, psi)
-    offsets = W.sample_window(ctx.time, iv.lo, iv.hi, past=True)
+    offsets = ctx.offsets(iv, past=True)
     if offsets is not None:
         ka, kb = offsets
         after = W.sliding_offsets(phi, -ka + 1, 0, np.minimum, math.inf)
