@@ -128,15 +128,23 @@ class Defender(nn.Module):
     ) -> None:
         super().__init__()
         self.system = system
+        copies = int(getattr(system, "defender_copies", 1))
+        n_obs, n_act = len(system.defender_obs), system.defender_action.dim
+        if copies < 1 or n_obs % copies or n_act % copies:
+            raise ValueError(f"{type(system).__name__}: defender_copies = {copies} must divide "
+                             f"the {n_obs} observations and the {n_act} actions")
         self.net = PopulationMLP(
-            1, len(system.defender_obs), hidden, system.defender_action.dim,
+            1, n_obs // copies, hidden, n_act // copies,
             generator=_cpu_generator(generator), dtype=dtype,
         )
         self.squash = _Squash(system.defender_action, dtype)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         x = self.system.normalise_defender_obs(obs).to(self.net.weights[0].dtype)
-        return self.squash(self.net(x.unsqueeze(0))[0])
+        in_dim = self.net.weights[0].shape[1]
+        # Every agent's block is one row of the shared network: [B, K * in] -> [1, B * K, in].
+        out = self.net(x.reshape(1, -1, in_dim))[0].reshape(obs.shape[0], -1)
+        return self.squash(out)
 
 
 class AttackerPopulation(nn.Module):

@@ -147,6 +147,11 @@ class System(abc.ABC):
         defender_action, attacker_action: :class:`ActionSpace` of each player.
         defender_obs, attacker_obs: names of the observation components.
         noise_dim: dimension of the attacker's noise ``z ~ N(0, I)``.
+        defender_copies: ``K >= 1`` agents sharing one defender network (default 1). With
+            ``K > 1``, ``defender_obs`` is ``K`` equal blocks (agent ``k``'s observation) and
+            ``defender_action`` ``K`` equal blocks (agent ``k``'s action); the trainer's network
+            maps one observation block to one action block and is applied to every block, so
+            its weights do not depend on ``K`` (an n-car platoon's followers).
         default_spec: path of the default spec file (``.stl``).
         default_hparams: training hyperparameters (see ``adversarial.config``) this system
             prefers: ``dt, H, h, iterations, attacker_steps, defender_steps, batch_size, ...``.
@@ -161,6 +166,7 @@ class System(abc.ABC):
     defender_obs: ClassVar[tuple[str, ...]]
     attacker_obs: ClassVar[tuple[str, ...]]
     noise_dim: ClassVar[int] = 2
+    defender_copies: ClassVar[int] = 1
     default_spec: ClassVar[Path]
     default_hparams: ClassVar[Mapping[str, Any]] = {}
 

@@ -11,6 +11,11 @@ Usage::
 
     python benchmarks/train_speed.py [--plugin platoon] [--device cpu] [--batches 1 256 1024]
                                      [--H 40] [--repeats 20] [--threads 1] [--json]
+                                     [--vary NAME=V1,V2,...]
+
+``--vary`` repeats the measurement for each value of one integer system parameter, e.g.
+``--plugin platoon-n --batches 128 --vary cars=2,4,8,16,32,50`` (cost against platoon size);
+the last column then compares each row with the first.
 
 The plugin defaults to ``platoon`` when it imports, else the toy of the tests.
 """
@@ -96,27 +101,39 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true")
+    p.add_argument("--vary", metavar="NAME=V1,V2,...",
+                   help="one integer system parameter and its values (one row each)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     cls = _plugin(args.plugin)
-    system = cls()
-    spec = load_spec(cls.default_spec)
+    name, values = (None, [None])
+    if args.vary:
+        name, _, text = args.vary.partition("=")
+        values = [int(v) for v in text.split(",")]
     device = torch.device(args.device)
     rows = []
-    for batch in args.batches:
-        sec = measure(system, spec, batch, args.H, args.h, args.repeats, device)
-        rows.append({"plugin": cls.name, "device": str(device), "threads": args.threads,
-                     "batch": batch, "H": args.H, "seconds_per_step": sec,
-                     "rollouts_per_second": batch / sec, "steps_per_second": batch * args.H / sec})
+    for value in values:
+        system = cls() if name is None else cls(**{name: value})
+        spec = load_spec(system.default_spec)
+        for batch in args.batches:
+            sec = measure(system, spec, batch, args.H, args.h, args.repeats, device)
+            rows.append({"plugin": cls.name, "device": str(device), "threads": args.threads,
+                         **({name: value} if name else {}),
+                         "batch": batch, "H": args.H, "seconds_per_step": sec,
+                         "rollouts_per_second": batch / sec, "steps_per_second": batch * args.H / sec})
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
     print(f"{cls.name} on {device} ({args.threads} thread(s)), H = {args.H}, forward + backward + Adam")
-    print(f"{'batch':>6} {'s/step':>10} {'rollouts/s':>12} {'steps/s':>12} {'vs batch 1':>11}")
-    base = rows[0]["rollouts_per_second"]
+    key = f"{name:>6} " if name else ""
+    print(f"{key}{'batch':>6} {'s/step':>10} {'rollouts/s':>12} {'steps/s':>12} "
+          f"{'vs row 1' if name else 'vs batch 1':>11}")
+    base = rows[0]["seconds_per_step"]
     for r in rows:
-        print(f"{r['batch']:>6} {r['seconds_per_step']:>10.4f} {r['rollouts_per_second']:>12.0f} "
-              f"{r['steps_per_second']:>12.0f} {r['rollouts_per_second'] / base:>10.0f}x")
+        ratio = r["seconds_per_step"] / base if name else base / r["seconds_per_step"] * r["batch"]
+        lead = f"{r[name]:>6} " if name else ""
+        print(f"{lead}{r['batch']:>6} {r['seconds_per_step']:>10.4f} {r['rollouts_per_second']:>12.0f} "
+              f"{r['steps_per_second']:>12.0f} {ratio:>10.1f}x")
     return 0
 
 

@@ -1,0 +1,150 @@
+"""The n-car platoon plugin: per-instance declarations, batched physics, shared defender,
+pair-wise certification, string stability."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from adversarial.checks import check_system
+from adversarial.policies import Defender, DefenderController
+from adversarial.rollout import rollout
+from adversarial.system import LOST, UNDETERMINED, VIABLE
+from plugins.platoon import PID, Platoon, ScriptedLeader
+from plugins.platoon_n import PerFollower, PlatoonN, string_stability
+
+F64 = torch.float64
+
+
+@pytest.mark.parametrize("cars", [2, 3, 8])
+def test_conforms_to_the_protocol(cars: int) -> None:
+    check_system(PlatoonN(cars=cars))
+
+
+def test_declarations_depend_on_the_number_of_cars() -> None:
+    sys3, sys5 = PlatoonN(cars=3), PlatoonN(cars=5)
+    assert sys3.signal_names()[:4] == ("d1", "d2", "d_min", "d_max")
+    assert len(sys5.state_names) == 10 and sys5.defender_action.dim == 4
+    assert len(sys5.defender_obs) == 12 and sys5.defender_copies == 4
+    assert PlatoonN.defender_copies == 3  # the class-level declarations are the default 4 cars
+
+
+@pytest.mark.parametrize("cars", [0, 1, 51, 2.5, True, "4"])
+def test_bad_number_of_cars_is_a_clear_error(cars) -> None:
+    with pytest.raises(ValueError, match="cars must be an integer in"):
+        PlatoonN(cars=cars)
+
+
+def test_every_pair_moves_as_the_two_car_platoon() -> None:
+    sys, pair = PlatoonN(cars=5), Platoon()
+    s = sys.sample_initial(6, torch.Generator().manual_seed(0), "train", F64)
+    gen = torch.Generator().manual_seed(1)
+    u_a = 10 * torch.rand(6, 4, generator=gen, dtype=F64) - 5
+    u_e = 12 * torch.rand(6, 1, generator=gen, dtype=F64) - 6  # also outside the box: clamped
+    nxt = sys.step(s, u_a, u_e, 0.0)
+    accel = torch.cat((u_e, u_a), dim=1)
+    for i in range(1, 5):
+        two = pair.step(sys.pair_states(s)[:, i - 1], accel[:, i : i + 1], accel[:, i - 1 : i], 0.0)
+        torch.testing.assert_close(sys.pair_states(nxt)[:, i - 1], two, rtol=0, atol=1e-12)
+
+
+def test_observations_and_signals() -> None:
+    sys = PlatoonN(cars=3)
+    s = torch.tensor([[14.0, 21.0, 8.0, 20.0, 0.0, 19.0]], dtype=F64)
+    assert sys.observe_defender(s).tolist() == [[21.0, 20.0, 6.0, 20.0, 19.0, 8.0]]
+    assert sys.observe_attacker(s).tolist() == [[21.0, 20.0, 6.0, 6.0, 8.0]]
+    sig = sys.signal_values(s[:, None])
+    assert {k: v.item() for k, v in sig.items()} == {
+        "d1": 6.0, "d2": 8.0, "d_min": 6.0, "d_max": 8.0, "v0": 21.0, "v1": 20.0, "v2": 19.0}
+
+
+def test_initial_states_follow_the_two_car_distributions() -> None:
+    sys = PlatoonN(cars=6)
+    s = sys.sample_initial(2000, torch.Generator().manual_seed(3), "test", F64)
+    gaps = sys.observe_defender(s).unflatten(-1, (-1, 3))[..., 2]
+    v = s[:, 1::2]
+    assert s[:, -2].eq(0).all()  # the last car at x = 0
+    assert gaps.min() >= 2 and gaps.max() <= 6 and gaps.std() > 1
+    assert v[:, 0].min() >= 17 and v[:, 0].max() <= 20
+    assert v[:, 1:].min() >= 15 and v[:, 1:].max() <= 17
+
+
+def test_shared_defender_acts_on_every_follower_alike() -> None:
+    """One network: the same observation block gives the same action, whatever the car index,
+    and weights trained on 2 cars load unchanged into an 8-car defender."""
+    two = Defender(PlatoonN(cars=2), (8,), generator=torch.Generator().manual_seed(0), dtype=F64)
+    eight = Defender(PlatoonN(cars=8), (8,), dtype=F64)
+    eight.load_state_dict(two.state_dict())
+    block = torch.tensor([[20.0, 19.0, 5.0]], dtype=F64)
+    obs8 = block.repeat(1, 7)
+    obs8[0, 3:6] = torch.tensor([18.0, 18.5, 7.0])
+    out2, out8 = two(block), eight(obs8)
+    assert out8.shape == (1, 7)
+    torch.testing.assert_close(out8[:, [0, 2, 3, 4, 5, 6]], out2.expand(1, 6))
+    torch.testing.assert_close(out8[:, 1:2], two(obs8[:, 3:6]))
+
+
+def test_per_follower_baseline_matches_the_two_car_baseline() -> None:
+    sys = PlatoonN(cars=4)
+    pid = PID(0.05, kp=2.0, ki=0.05, kd=8.0)
+    s = sys.sample_initial(5, torch.Generator().manual_seed(2), "train", F64)
+    run_n = rollout(sys, PerFollower(pid, 4), ScriptedLeader("pulse", 0.05), s, 20)
+    pair_states = sys.pair_states(run_n.states)  # [B, T, 3, 4]
+    # follower 2 behind the recorded follower 1: the two-car PID gives the same actions
+    obs = Platoon().observe_defender(pair_states[:, :-1, 1].reshape(-1, 4)).reshape(5, 20, 3)
+    mem = pid.reset(s)
+    for k in range(20):
+        u, mem = pid.act(pair_states[:, k, 1], obs[:, k], k, mem)
+        torch.testing.assert_close(u[:, 0], run_n.u_a[:, k, 1])
+
+
+# --- certification --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def certified():
+    sys = PlatoonN(cars=4)
+    s = sys.sample_initial(200, torch.Generator().manual_seed(0), "test", F64)
+    return sys, s, sys.certify(s, 200), sys.certify_pairs(s, 200)
+
+
+def test_certificates_compose_pair_by_pair(certified) -> None:
+    sys, s, codes, pairs = certified
+    assert set(codes.unique().tolist()) <= {UNDETERMINED, VIABLE, LOST}
+    assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
+    assert ((codes == LOST) <= ((pairs[:, 0] == LOST) | (pairs == LOST).any(1))).all()
+    assert (codes == VIABLE).sum() > 0 and (codes == LOST).sum() > 0
+
+
+@pytest.mark.parametrize("leader", ["full_throttle", "full_brake", "bang_bang", "random", "pulse"])
+def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: str) -> None:
+    """Every follower running its two-car certificate strategy keeps every gap, against any leader."""
+    sys, s, codes, _ = certified
+    viable = s[codes == VIABLE]
+    pair_rows = sys.pair_states(viable).reshape(-1, 4)
+    witness = PerFollower(Platoon().certificate_controller(pair_rows, 200), 4)
+    run = rollout(sys, witness, ScriptedLeader(leader, 0.05), viable, 200,
+                  generator=torch.Generator().manual_seed(5))
+    sig = sys.signal_values(run.states)
+    assert (sig["d_min"] > 2).all() and (sig["d_max"] < 10).all()
+
+
+def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified) -> None:
+    """A LOST platoon's first follower fails even with the best two-car response (full throttle
+    behind a full-throttle leader is the best a follower can do against an opening gap)."""
+    sys, s, codes, pairs = certified
+    lost_first = s[(codes == LOST) & (pairs[:, 0] == LOST)]
+    np.testing.assert_array_equal(
+        Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), LOST)
+
+
+# --- string stability ----------------------------------------------------------------------
+
+
+def test_string_stability_of_a_stable_and_an_unstable_follower() -> None:
+    sys = PlatoonN(cars=8)
+    damped = string_stability(sys, PerFollower(PID(0.05, kp=0.5, ki=0.0, kd=2.0), 8))
+    aggressive = string_stability(sys, PerFollower(PID(0.05, kp=4.0, ki=0.0, kd=0.5), 8))
+    assert damped["speed_deviation"].shape == (7,) and damped["gap_error"].shape == (7,)
+    assert damped["amplification"] < 1.0 < aggressive["amplification"]
