@@ -39,6 +39,7 @@ from adversarial.policies import (  # noqa: E402
     Defender,
     DefenderController,
 )
+from adversarial.registry import make_system  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
 from stl.spec import load_spec  # noqa: E402
 
@@ -113,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     device = torch.device(args.device)
     rows = []
     for value in values:
-        system = cls() if name is None else cls(**{name: value})
+        system = make_system(cls) if name is None else make_system(cls, {name: value})
         spec = load_spec(system.default_spec)
         for batch in args.batches:
             sec = measure(system, spec, batch, args.H, args.h, args.repeats, device)

@@ -27,7 +27,7 @@ sample, m), ``v0 .. v{n-1}`` (speeds, m/s).
 
 Example:
     >>> import torch
-    >>> sys = PlatoonN(cars=3)
+    >>> sys = PlatoonN({"cars": 3})
     >>> s0 = sys.sample_initial(2, torch.Generator().manual_seed(0), "test", torch.float64)
     >>> s1 = sys.step(s0, torch.zeros(2, 2, dtype=torch.float64), torch.zeros(2, 1, dtype=torch.float64), 0.0)
     >>> s1.shape, sys.signal_names()[:4]
@@ -37,7 +37,7 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,12 +56,13 @@ from adversarial.system import (
     System,
 )
 
-from .platoon import GAP_MAX, GAP_MIN, Platoon
+from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["MAX_CARS", "MIN_CARS", "PerFollower", "PlatoonN", "SpeedPulse", "string_stability"]
+__all__ = ["MAX_CARS", "MIN_CARS", "PerFollower", "PlatoonN", "PlatoonNParams", "SpeedPulse",
+           "string_stability"]
 
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon-n.stl"
 MIN_CARS, MAX_CARS = 2, 50
@@ -90,49 +91,67 @@ def _declarations(n: int) -> dict[str, Any]:
     }
 
 
-@dataclass
+@dataclass(frozen=True)
+class PlatoonNParams(PlatoonParams):
+    """The two-car platoon's car constants (:class:`plugins.platoon.PlatoonParams`) and the
+    number of cars.
+
+    ``advtrain --plugin platoon-n --system cars=8``, ``[system] cars = 8`` in a TOML config, or
+    ``PlatoonN(params={"cars": 8})``.
+    """
+
+    cars: int = field(default=4, metadata={
+        "doc": f"number of cars including the leader, {MIN_CARS} to {MAX_CARS}", "unit": "1"})
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not MIN_CARS <= self.cars <= MAX_CARS:
+            raise ValueError(f"cars = {self.cars!r}: expected an integer in [{MIN_CARS}, {MAX_CARS}]")
+
+    def car_params(self) -> PlatoonParams:
+        """The constants of one car (everything but ``cars``)."""
+        return PlatoonParams(**{f.name: getattr(self, f.name) for f in fields(PlatoonParams)})
+
+
 class PlatoonN(System):
     """``cars`` cars on a line; every follower keeps ``2 <= d_i <= 10`` m behind its predecessor.
 
     Args:
-        dt: step length [s] (paper: 0.05).
-        params: the car constants of :class:`plugins.platoon.Platoon` (``nu``, ``g``, ``v_max``,
-            ``clamp_leak``).
-        cars: number of cars ``n`` including the leader, ``2 <= n <= 50``.
+        params: :class:`PlatoonNParams` (or a mapping of its fields): the number of cars and the
+            car constants of the two-car platoon.
+        dt: step length [s] (default 0.05, the paper's).
 
     Raises:
-        ValueError: ``cars`` out of range or not an integer, or a bad ``dt`` / parameter.
+        ConfigError: ``cars`` out of ``[2, 50]``, or a bad car constant or ``dt``.
     """
 
     name = "platoon-n"
     description = "n-car platoon: adversarial leader, followers run copies of one defender (paper Sec. 4.2)"
     noise_dim = 2
     default_spec = SPEC_PATH
+    dt = 0.05
+    Params = PlatoonNParams
+    # The shared defender maps one follower's (v_front, v_self, gap) to its acceleration and the
+    # attacker sees five numbers whatever the size: the networks fit every number of cars, and
+    # every car constant the two-car platoon lets change.
+    evaluation_params = ("cars", *Platoon.evaluation_params)
     # The two-car recipe (docs/training.md): the same horizon curriculum, worst-case scripted
     # leaders in the defender's objective and a diverse attacker population.
     default_hparams = {
-        "dt": 0.05, "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
         "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
         "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
         "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
-    cars: int = 4
 
-    def __post_init__(self) -> None:
-        if isinstance(self.cars, bool) or not isinstance(self.cars, (int, np.integer)) \
-                or not MIN_CARS <= self.cars <= MAX_CARS:
-            raise ValueError(f"PlatoonN: cars must be an integer in [{MIN_CARS}, {MAX_CARS}], "
-                             f"got {self.cars!r}")
-        self.cars = int(self.cars)
-        self._pair = Platoon(dt=self.dt, params=dict(self.params))  # validates dt and params
-        self.params = dict(self._pair.params)
+    def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
+        super().__init__(params, dt=dt)
+        self.cars = self.params.cars
+        self._pair = Platoon(self.params.car_params(), dt=self.dt)
         for key, value in _declarations(self.cars).items():
             setattr(self, key, value)
-
-    def signal_names(self) -> tuple[str, ...]:  # per instance: the gaps depend on ``cars``
-        return tuple(s.name for s in self.signals)
 
     @property
     def car(self):
@@ -300,7 +319,7 @@ class PerFollower(Controller):
 
     Example:
         >>> from plugins.platoon import PID
-        >>> sys = PlatoonN(cars=3)
+        >>> sys = PlatoonN({"cars": 3})
         >>> c = PerFollower(PID(0.05, kp=1.0, ki=0.0, kd=0.0), 3)
         >>> s = torch.tensor([[14.0, 20.0, 8.0, 20.0, 0.0, 20.0]])  # gaps 6 and 8
         >>> c.act(s, sys.observe_defender(s), 0, c.reset(s))[0].tolist()

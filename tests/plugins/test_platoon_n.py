@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from adversarial.checks import check_system
+from adversarial.errors import ConfigError
 from adversarial.policies import Defender, DefenderController
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE
@@ -19,25 +20,25 @@ F64 = torch.float64
 
 @pytest.mark.parametrize("cars", [2, 3, 8])
 def test_conforms_to_the_protocol(cars: int) -> None:
-    check_system(PlatoonN(cars=cars))
+    check_system(PlatoonN({"cars": cars}))
 
 
 def test_declarations_depend_on_the_number_of_cars() -> None:
-    sys3, sys5 = PlatoonN(cars=3), PlatoonN(cars=5)
+    sys3, sys5 = PlatoonN({"cars": 3}), PlatoonN({"cars": 5})
     assert sys3.signal_names()[:4] == ("d1", "d2", "d_min", "d_max")
     assert len(sys5.state_names) == 10 and sys5.defender_action.dim == 4
     assert len(sys5.defender_obs) == 12 and sys5.defender_copies == 4
     assert PlatoonN.defender_copies == 3  # the class-level declarations are the default 4 cars
 
 
-@pytest.mark.parametrize("cars", [0, 1, 51, 2.5, True, "4"])
+@pytest.mark.parametrize("cars", [0, 1, 51, 2.5, True, "four"])
 def test_bad_number_of_cars_is_a_clear_error(cars) -> None:
-    with pytest.raises(ValueError, match="cars must be an integer in"):
-        PlatoonN(cars=cars)
+    with pytest.raises(ConfigError, match="cars"):
+        PlatoonN({"cars": cars})
 
 
 def test_every_pair_moves_as_the_two_car_platoon() -> None:
-    sys, pair = PlatoonN(cars=5), Platoon()
+    sys, pair = PlatoonN({"cars": 5}), Platoon()
     s = sys.sample_initial(6, torch.Generator().manual_seed(0), "train", F64)
     gen = torch.Generator().manual_seed(1)
     u_a = 10 * torch.rand(6, 4, generator=gen, dtype=F64) - 5
@@ -50,7 +51,7 @@ def test_every_pair_moves_as_the_two_car_platoon() -> None:
 
 
 def test_observations_and_signals() -> None:
-    sys = PlatoonN(cars=3)
+    sys = PlatoonN({"cars": 3})
     s = torch.tensor([[14.0, 21.0, 8.0, 20.0, 0.0, 19.0]], dtype=F64)
     assert sys.observe_defender(s).tolist() == [[21.0, 20.0, 6.0, 20.0, 19.0, 8.0]]
     assert sys.observe_attacker(s).tolist() == [[21.0, 20.0, 6.0, 6.0, 8.0]]
@@ -60,7 +61,7 @@ def test_observations_and_signals() -> None:
 
 
 def test_initial_states_follow_the_two_car_distributions() -> None:
-    sys = PlatoonN(cars=6)
+    sys = PlatoonN({"cars": 6})
     s = sys.sample_initial(2000, torch.Generator().manual_seed(3), "test", F64)
     gaps = sys.observe_defender(s).unflatten(-1, (-1, 3))[..., 2]
     v = s[:, 1::2]
@@ -73,8 +74,8 @@ def test_initial_states_follow_the_two_car_distributions() -> None:
 def test_shared_defender_acts_on_every_follower_alike() -> None:
     """One network: the same observation block gives the same action, whatever the car index,
     and weights trained on 2 cars load unchanged into an 8-car defender."""
-    two = Defender(PlatoonN(cars=2), (8,), generator=torch.Generator().manual_seed(0), dtype=F64)
-    eight = Defender(PlatoonN(cars=8), (8,), dtype=F64)
+    two = Defender(PlatoonN({"cars": 2}), (8,), generator=torch.Generator().manual_seed(0), dtype=F64)
+    eight = Defender(PlatoonN({"cars": 8}), (8,), dtype=F64)
     eight.load_state_dict(two.state_dict())
     block = torch.tensor([[20.0, 19.0, 5.0]], dtype=F64)
     obs8 = block.repeat(1, 7)
@@ -86,7 +87,7 @@ def test_shared_defender_acts_on_every_follower_alike() -> None:
 
 
 def test_per_follower_baseline_matches_the_two_car_baseline() -> None:
-    sys = PlatoonN(cars=4)
+    sys = PlatoonN({"cars": 4})
     pid = PID(0.05, kp=2.0, ki=0.05, kd=8.0)
     s = sys.sample_initial(5, torch.Generator().manual_seed(2), "train", F64)
     run_n = rollout(sys, PerFollower(pid, 4), ScriptedLeader("pulse", 0.05), s, 20)
@@ -104,7 +105,7 @@ def test_per_follower_baseline_matches_the_two_car_baseline() -> None:
 
 @pytest.fixture(scope="module")
 def certified():
-    sys = PlatoonN(cars=4)
+    sys = PlatoonN({"cars": 4})
     s = sys.sample_initial(200, torch.Generator().manual_seed(0), "test", F64)
     return sys, s, sys.certify(s, 200), sys.certify_pairs(s, 200)
 
@@ -143,7 +144,7 @@ def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified
 
 
 def test_string_stability_of_a_stable_and_an_unstable_follower() -> None:
-    sys = PlatoonN(cars=8)
+    sys = PlatoonN({"cars": 8})
     damped = string_stability(sys, PerFollower(PID(0.05, kp=0.5, ki=0.0, kd=2.0), 8))
     aggressive = string_stability(sys, PerFollower(PID(0.05, kp=4.0, ki=0.0, kd=0.5), 8))
     assert damped["speed_deviation"].shape == (7,) and damped["gap_error"].shape == (7,)
