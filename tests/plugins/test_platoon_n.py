@@ -9,7 +9,7 @@ import torch
 
 from adversarial.checks import check_system
 from adversarial.errors import ConfigError
-from adversarial.policies import Defender, DefenderController
+from adversarial.policies import Defender
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE
 from plugins.platoon import PID, Platoon, ScriptedLeader
