@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from adversarial.profiles import Scripted, schedule
 from adversarial.rollout import rollout
 from adversarial.system import (
     LOST,
@@ -56,12 +57,12 @@ from adversarial.system import (
     System,
 )
 
-from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams
+from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams, leader_profiles
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["MAX_CARS", "MIN_CARS", "PerFollower", "PlatoonN", "PlatoonNParams", "SpeedPulse",
+__all__ = ["MAX_CARS", "MIN_CARS", "PerFollower", "PlatoonN", "PlatoonNParams",
            "string_stability"]
 
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon-n.stl"
@@ -240,8 +241,10 @@ class PlatoonN(System):
         return {name: PerFollower(c, self.cars) for name, c in self._pair.baselines().items()}
 
     def scripted_environments(self) -> dict[str, Environment]:
-        """The two-car platoon's scripted leaders (they drive car 0 and ignore the followers)."""
-        return self._pair.scripted_environments()
+        """The two-car platoon's scripted leaders (:func:`plugins.platoon.leader_profiles`),
+        driving car 0; they ignore the followers."""
+        return {name: Scripted(self, "attacker", {"a0": profile})
+                for name, profile in leader_profiles(self.car).items()}
 
     # --- honest evaluation ----------------------------------------------------------------
 
@@ -281,7 +284,8 @@ class PlatoonN(System):
 
     # --- presentation ---------------------------------------------------------------------
 
-    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
+    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]],
+                        spec: Any = None) -> None:
         """Every gap (the ``[2, 10]`` m band shaded) and every speed, one column per run."""
         axes = figure.subplots(2, len(runs), sharex=True, sharey="row", squeeze=False)
         for j, (label, run) in enumerate(runs.items()):
@@ -318,9 +322,9 @@ class PerFollower(Controller):
     controller's memory is kept for all rows at once.
 
     Example:
-        >>> from plugins.platoon import PID
+        >>> from adversarial.pid import PID
         >>> sys = PlatoonN({"cars": 3})
-        >>> c = PerFollower(PID(0.05, kp=1.0, ki=0.0, kd=0.0), 3)
+        >>> c = PerFollower(PID(Platoon(), measure="d", setpoint=6.0, kp=1.0), 3)
         >>> s = torch.tensor([[14.0, 20.0, 8.0, 20.0, 0.0, 20.0]])  # gaps 6 and 8
         >>> c.act(s, sys.observe_defender(s), 0, c.reset(s))[0].tolist()
         [[0.0, 2.0]]
@@ -342,31 +346,6 @@ class PerFollower(Controller):
 
 
 # --- string stability ---------------------------------------------------------------------
-
-
-class SpeedPulse(Environment):
-    """A leader that cruises (its acceleration compensates friction), then brakes at ``-depth``
-    m/s^2 for ``width`` s and accelerates back at ``+depth`` for ``width`` s: a speed dip of
-    ``depth * width`` m/s starting at ``start`` s.
-
-    Example:
-        >>> env = SpeedPulse(0.05, start=1.0)
-        >>> s = torch.zeros(1, 4, dtype=torch.float64)
-        >>> [env.act(s, s, k, None)[0].item() for k in (0, 20, 40)]  # cruise, brake, accelerate
-        [0.0981, -1.9019, 2.0981]
-    """
-
-    def __init__(self, dt: float, start: float = 20.0, depth: float = 2.0, width: float = 1.0,
-                 friction: float = 0.0981) -> None:
-        self.dt, self.start, self.depth, self.width, self.friction = dt, start, depth, width, friction
-
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
-        return None
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
-        t = step * self.dt - self.start + 1e-9
-        pulse = -self.depth if 0 <= t < self.width else self.depth if self.width <= t < 2 * self.width else 0.0
-        return state.new_full((state.shape[0], 1), round(self.friction + pulse, 12)), memory
 
 
 def string_stability(
@@ -398,7 +377,9 @@ def string_stability(
     n = system.cars
     state = torch.tensor([[(n - 1 - i) * gap if q == 0 else speed for i in range(n) for q in (0, 1)]],
                          dtype=torch.float64)
-    env = SpeedPulse(system.dt, settle, depth, width, system.car.friction)
+    f = system.car.friction
+    pulse = schedule([(settle, f), (width, f - depth), (width, f + depth), (after, f)], repeat=False)
+    env = Scripted(system, "attacker", {"a0": pulse})
     steps = int(round((settle + after) / system.dt))
     with torch.no_grad():
         run = rollout(system, controller, env, state, steps)

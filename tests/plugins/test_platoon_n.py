@@ -9,10 +9,11 @@ import torch
 
 from adversarial.checks import check_system
 from adversarial.errors import ConfigError
+from adversarial.pid import PID
 from adversarial.policies import Defender
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE
-from plugins.platoon import PID, Platoon, ScriptedLeader
+from plugins.platoon import Platoon
 from plugins.platoon_n import PerFollower, PlatoonN, string_stability
 
 F64 = torch.float64
@@ -88,9 +89,10 @@ def test_shared_defender_acts_on_every_follower_alike() -> None:
 
 def test_per_follower_baseline_matches_the_two_car_baseline() -> None:
     sys = PlatoonN({"cars": 4})
-    pid = PID(0.05, kp=2.0, ki=0.05, kd=8.0)
+    pid = PID(Platoon(), measure="d", rate={"v_l": 1.0, "v_f": -1.0}, setpoint=6.0, kp=2.0,
+              ki=0.05, kd=8.0)
     s = sys.sample_initial(5, torch.Generator().manual_seed(2), "train", F64)
-    run_n = rollout(sys, PerFollower(pid, 4), ScriptedLeader("pulse", 0.05), s, 20)
+    run_n = rollout(sys, PerFollower(pid, 4), sys.scripted_environments()["pulse"], s, 20)
     pair_states = sys.pair_states(run_n.states)  # [B, T, 3, 4]
     # follower 2 behind the recorded follower 1: the two-car PID gives the same actions
     obs = Platoon().observe_defender(pair_states[:, :-1, 1].reshape(-1, 4)).reshape(5, 20, 3)
@@ -125,7 +127,7 @@ def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: 
     viable = s[codes == VIABLE]
     pair_rows = sys.pair_states(viable).reshape(-1, 4)
     witness = PerFollower(Platoon().certificate_controller(pair_rows, 200), 4)
-    run = rollout(sys, witness, ScriptedLeader(leader, 0.05), viable, 200,
+    run = rollout(sys, witness, sys.scripted_environments()[leader], viable, 200,
                   generator=torch.Generator().manual_seed(5))
     sig = sys.signal_values(run.states)
     assert (sig["d_min"] > 2).all() and (sig["d_max"] < 10).all()
@@ -145,7 +147,8 @@ def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified
 
 def test_string_stability_of_a_stable_and_an_unstable_follower() -> None:
     sys = PlatoonN({"cars": 8})
-    damped = string_stability(sys, PerFollower(PID(0.05, kp=0.5, ki=0.0, kd=2.0), 8))
-    aggressive = string_stability(sys, PerFollower(PID(0.05, kp=4.0, ki=0.0, kd=0.5), 8))
+    gap = dict(measure="d", rate={"v_l": 1.0, "v_f": -1.0}, setpoint=6.0, feedforward=0.0981)
+    damped = string_stability(sys, PerFollower(PID(Platoon(), **gap, kp=0.5, kd=2.0), 8))
+    aggressive = string_stability(sys, PerFollower(PID(Platoon(), **gap, kp=4.0, kd=0.5), 8))
     assert damped["speed_deviation"].shape == (7,) and damped["gap_error"].shape == (7,)
     assert damped["amplification"] < 1.0 < aggressive["amplification"]
