@@ -103,14 +103,20 @@ class PlatoonNParams(PlatoonParams):
 
     cars: int = field(default=4, metadata={
         "doc": f"number of cars including the leader, {MIN_CARS} to {MAX_CARS}", "unit": "1"})
+    gap_softness: float = field(default=1.0, metadata={
+        "doc": "temperature of the softmin/softmax that spreads the gradient of d_min and d_max "
+               "over the gaps (their values stay exact; 0: the gradient of the hard min/max)",
+        "unit": "m"})
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not MIN_CARS <= self.cars <= MAX_CARS:
             raise ValueError(f"cars = {self.cars!r}: expected an integer in [{MIN_CARS}, {MAX_CARS}]")
+        if not 0 <= self.gap_softness < 1e3:
+            raise ValueError(f"gap_softness = {self.gap_softness!r}: expected a number in [0, 1000) m")
 
     def car_params(self) -> PlatoonParams:
-        """The constants of one car (everything but ``cars``)."""
+        """The constants of one car (everything but ``cars`` and ``gap_softness``)."""
         return PlatoonParams(**{f.name: getattr(self, f.name) for f in fields(PlatoonParams)})
 
 
@@ -135,7 +141,7 @@ class PlatoonN(System):
     # The shared defender maps one follower's (v_front, v_self, gap) to its acceleration and the
     # attacker sees five numbers whatever the size: the networks fit every number of cars, and
     # every car constant the two-car platoon lets change.
-    evaluation_params = ("cars", *Platoon.evaluation_params)
+    evaluation_params = ("cars", "gap_softness", *Platoon.evaluation_params)
     # The two-car recipe (docs/training.md): the same horizon curriculum, worst-case scripted
     # leaders in the defender's objective and a diverse attacker population.
     default_hparams = {
@@ -201,7 +207,8 @@ class PlatoonN(System):
         """Gaps, extreme gaps and speeds of a trajectory ``[..., T, 2n]``, each ``[..., T]``."""
         gaps = self._gaps(trajectory)
         out = {f"d{i + 1}": gaps[..., i] for i in range(self.cars - 1)}
-        out["d_min"], out["d_max"] = gaps.amin(-1), gaps.amax(-1)
+        out["d_min"] = _spread_extreme(gaps, -1.0, self.params.gap_softness)
+        out["d_max"] = _spread_extreme(gaps, 1.0, self.params.gap_softness)
         out.update({f"v{i}": trajectory[..., 2 * i + 1] for i in range(self.cars)})
         return out
 
@@ -306,6 +313,17 @@ class PlatoonN(System):
 
 for _key, _value in _declarations(4).items():  # the class-level declarations: the default 4 cars
     setattr(PlatoonN, _key, _value)
+
+
+def _spread_extreme(gaps: torch.Tensor, sign: float, softness: float) -> torch.Tensor:
+    """``max`` (sign 1) or ``min`` (sign -1) over the last dimension, exact in value; with
+    ``softness > 0`` its gradient is that of ``softness * logsumexp(sign * gaps / softness)``,
+    spread over the gaps by a softmax (see docs/platoon-n.md, "Training")."""
+    hard = gaps.amax(-1) if sign > 0 else gaps.amin(-1)
+    if softness == 0 or not gaps.requires_grad:
+        return hard
+    soft = sign * softness * torch.logsumexp(sign * gaps / softness, dim=-1)
+    return hard + (soft - soft.detach())
 
 
 def _car_colour(i: int, n: int) -> Any:

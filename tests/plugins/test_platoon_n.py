@@ -152,3 +152,18 @@ def test_string_stability_of_a_stable_and_an_unstable_follower() -> None:
     aggressive = string_stability(sys, PerFollower(PID(Platoon(), **gap, kp=4.0, kd=0.5), 8))
     assert damped["speed_deviation"].shape == (7,) and damped["gap_error"].shape == (7,)
     assert damped["amplification"] < 1.0 < aggressive["amplification"]
+
+
+def test_extreme_gaps_are_exact_and_their_gradient_is_spread() -> None:
+    sys_soft, sys_hard = PlatoonN({"cars": 4}), PlatoonN({"cars": 4, "gap_softness": 0.0})
+    s = torch.tensor([[17.0, 20.0, 10.0, 20.0, 4.0, 20.0, 0.0, 20.0]], dtype=F64, requires_grad=True)
+    for system in (sys_soft, sys_hard):
+        sig = system.signal_values(s[:, None])
+        assert sig["d_min"].item() == 4.0 and sig["d_max"].item() == 7.0
+    sys_soft.signal_values(s[:, None])["d_min"].sum().backward()
+    spread = s.grad[0, 0::2].clone()
+    s.grad = None
+    sys_hard.signal_values(s[:, None])["d_min"].sum().backward()
+    hard = s.grad[0, 0::2]
+    assert hard.tolist() == [0.0, 0.0, 1.0, -1.0]  # only the smallest gap, x2 - x3
+    assert (spread[:3] != 0).all() and abs(spread.sum().item()) < 1e-12
