@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["monitoring_trace", "write_csv"]
+__all__ = ["monitoring_trace", "write_csv", "write_table"]
 
 
 def monitoring_trace(n: int, *, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -40,3 +40,18 @@ def write_csv(path: Path, signals: dict[str, np.ndarray], time: np.ndarray) -> N
     names = list(signals)
     data = np.column_stack([time, *(signals[k] for k in names)])
     np.savetxt(path, data, delimiter=",", header=",".join(["time", *names]), comments="", fmt="%.17g")
+
+
+def write_table(path: Path, signals: dict[str, np.ndarray], time: np.ndarray, fmt: str) -> None:
+    """Write ``time`` and the signals as a Parquet or Feather file (needs pyarrow)."""
+    import pyarrow as pa
+
+    table = pa.table({"time": time, **signals})
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        pq.write_table(table, path)
+    else:
+        import pyarrow.feather as pf
+
+        pf.write_feather(table, path)

@@ -16,8 +16,9 @@ previous run predicts under ``--budget`` seconds; the table says the length used
 is always length / time of that run. ``ours / peer`` is the ratio of samples per second.
 
 Then a window sweep (``G[0,w]`` for w = 10 ... 10,000: our time should not grow with w, the
-peers' at two widths), and ``stl check`` end to end on a CSV of the full length (a subprocess:
-start-up, CSV parsing, monitoring, table).
+peers' at two widths), and ``stl check`` end to end on a CSV, a Parquet and a Feather file of
+the full length (a subprocess: start-up, reading, monitoring, table; best of 2; Parquet and
+Feather need pyarrow).
 
 Usage::
 
@@ -41,7 +42,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
 
-from _traces import monitoring_trace, write_csv  # noqa: E402
+from _traces import monitoring_trace, write_csv, write_table  # noqa: E402
 
 from stl import parse  # noqa: E402
 from tests.stl import _peers as P  # noqa: E402
@@ -52,6 +53,7 @@ FORMULAS = [
     "(x > 0) U[0,30] (y > 0)",
 ]
 SWEEP = [10, 100, 1000, 10000]
+CHECK_FORMATS = ["csv", "parquet", "feather"]
 PEER_SWEEP = [10, 1000]
 
 
@@ -125,10 +127,16 @@ def _peer(name: str, phi, signals, time_, n_max: int, budget: float) -> dict:
         return {"error": str(exc)}
 
 
-def _check_cli(signals, time_, formula: str) -> dict:
+def _check_cli(signals, time_, formula: str, fmt: str = "csv") -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        csv = Path(tmp) / "trace.csv"
-        write_csv(csv, signals, time_)
+        csv = Path(tmp) / f"trace.{fmt}"
+        if fmt == "csv":
+            write_csv(csv, signals, time_)
+        else:
+            try:
+                write_table(csv, signals, time_, fmt)
+            except ImportError:
+                return {"error": "pyarrow is not installed"}
         cmd = [sys.executable, "-m", "stl.cli", "check", formula, str(csv)]
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         seconds = math.inf
@@ -140,7 +148,7 @@ def _check_cli(signals, time_, formula: str) -> dict:
             return {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1:]}
         n = len(time_)
         return {"n": n, "seconds": seconds, "rate": n / seconds, "status": proc.returncode,
-                "csv_mb": os.path.getsize(csv) / 1e6}
+                "mb": os.path.getsize(csv) / 1e6, "format": fmt}
 
 
 def _rate(r: dict) -> str:
@@ -187,7 +195,7 @@ def run(n: int, budget: float) -> dict:
             for name in ("rtamt", "stlrom"):
                 row[name] = _mark_full(_peer(name, phi, signals, time_, n, budget), n)
         report["sweep"].append(row)
-    report["stl_check"] = _check_cli(signals, time_, FORMULAS[0])
+    report["stl_check"] = [_check_cli(signals, time_, FORMULAS[0], fmt) for fmt in CHECK_FORMATS]
     return report
 
 
@@ -218,15 +226,15 @@ def _table(report: dict) -> str:
                 size = "" if r.get("full", True) else f", n={r['n']:,}"
                 cells.append(f"{_secs(r['seconds'])} ({r['rate']:.3g}{size})")
         lines.append(f"{row['window']:>6} {cells[0]:>22} {cells[1]:>30} {cells[2]:>30}")
-    c = report["stl_check"]
     lines.append("")
-    if "error" in c:
-        lines.append(f"stl check: failed: {c['error']}")
-    else:
-        lines.append(
-            f"stl check '{FORMULAS[0]}' on a {c['n']:,}-row CSV ({c['csv_mb']:.0f} MB), end to end: "
-            f"{c['seconds']:.2f} s ({c['rate']:.3g} rows/s, exit status {c['status']})"
-        )
+    for fmt, c in zip(CHECK_FORMATS, report["stl_check"]):
+        if "error" in c:
+            lines.append(f"stl check ({fmt}): failed: {c['error']}")
+        else:
+            lines.append(
+                f"stl check '{FORMULAS[0]}' on a {c['n']:,}-row {fmt} file ({c['mb']:.0f} MB), "
+                f"end to end: {c['seconds']:.2f} s ({c['rate']:.3g} rows/s, exit status {c['status']})"
+            )
     errors = {f"{row.get('formula', row.get('window'))} / {k}": row[k]["error"]
               for row in report["formulas"] + report["sweep"]
               for k in ("rtamt", "stlrom") if k in row and "error" in row[k]}

@@ -3,13 +3,14 @@
 ::
 
     stl check FORMULA_OR_SPEC TRACE [-p NAME=VALUE]... [--dt DT] [--time-column NAME]
-              [--json] [--output ROBUSTNESS.csv] [--plot PLOT.png [--unit NAME=UNIT]...]
+              [--format csv|parquet|feather] [--json] [--output ROBUSTNESS.csv] [--plot PLOT.png [--unit NAME=UNIT]...]
     stl print FORMULA_OR_SPEC [-p NAME=VALUE]...      canonical form of each requirement
     stl signals FORMULA_OR_SPEC [-p NAME=VALUE]...    the signals a trace must provide
 
 ``FORMULA_OR_SPEC`` is a spec file (one that exists) or else a formula written inline, which
 becomes one requirement named ``phi``. ``TRACE`` is a CSV file with a header row, or ``-`` for
-standard input.
+standard input, or a Parquet or Feather file (by extension or ``--format``; these need the
+``[arrow]`` extra, pyarrow, which also speeds up reading large CSVs).
 
 A requirement is satisfied when its robustness at the first sample is ``>= 0``; the table also
 gives the first time at which the robustness signal is negative (the first sample from which
@@ -168,7 +169,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "Exit status 0: all satisfied, 1: some violated, 2: bad input.",
     )
     add_spec(check)
-    check.add_argument("trace", metavar="TRACE", help="CSV file with a header row, or - for stdin")
+    check.add_argument("trace", metavar="TRACE",
+                       help="CSV file with a header row (or - for stdin), Parquet or Feather file")
+    check.add_argument("--format", choices=("csv", "parquet", "feather"), default=None,
+                       help="trace format (default: from the extension: .parquet/.pq, "
+                       ".feather/.arrow/.ipc, anything else CSV); Parquet and Feather need "
+                       "the [arrow] extra (pyarrow)")
     add_params(check)
     check.add_argument("--dt", type=_positive_float, metavar="DT",
                        help="sampling period, for a trace without a time column")
@@ -211,11 +217,11 @@ def _positive_float(text: str) -> float:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from stl.traces import read_csv
+    from stl.traces import read_trace
 
     loaded = _load(args.spec, _parse_params(args.param))
     _parse_units(args.unit)  # a usage error before any work
-    trace = read_csv(args.trace, time_column=args.time_column, dt=args.dt)
+    trace = read_trace(args.trace, format=args.format, time_column=args.time_column, dt=args.dt)
     for req in loaded.requirements:
         _check_signals(req.formula, trace.names, loaded)
     _warn_short_trace(loaded, trace)

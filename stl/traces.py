@@ -33,7 +33,13 @@ import numpy as np
 
 from stl.errors import TraceError
 
-__all__ = ["Trace", "read_csv", "trace_from_arrays"]
+__all__ = ["FORMATS", "Trace", "read_csv", "read_trace", "trace_from_arrays"]
+
+FORMATS = ("csv", "parquet", "feather")
+"""Trace file formats; Parquet and Feather need the optional ``[arrow]`` extra (pyarrow)."""
+
+_EXTENSIONS = {".parquet": "parquet", ".pq": "parquet", ".feather": "feather",
+               ".arrow": "feather", ".ipc": "feather"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +76,78 @@ class Trace:
     def duration(self) -> float:
         """``time[-1] - time[0]`` (0 for a one-sample trace)."""
         return float(self.time[-1] - self.time[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Any format
+# ---------------------------------------------------------------------------------------------
+
+
+def read_trace(
+    path_or_dash: str | os.PathLike[str] | TextIO | io.BufferedIOBase,
+    *,
+    format: str | None = None,
+    time_column: str = "time",
+    dt: float | None = None,
+) -> Trace:
+    """Read a trace from a CSV, Parquet or Feather (Arrow IPC) file.
+
+    The format is ``format`` if given, else the file's extension (``.parquet``/``.pq``,
+    ``.feather``/``.arrow``/``.ipc``; anything else, and standard input, is CSV). Every format
+    follows the rules of :func:`read_csv`: one column per signal plus ``time_column`` (or
+    ``dt``), numbers only (integer or floating columns), no missing values, finite values,
+    strictly increasing time, non-empty and distinct column names. Errors in Parquet and
+    Feather files name the 1-based data row instead of a file line.
+
+    Args:
+        path_or_dash: a file path, ``"-"`` for standard input, or an open stream.
+        format: ``"csv"``, ``"parquet"`` or ``"feather"``; ``None`` guesses from the extension.
+        time_column: name of the timestamp column.
+        dt: uniform sampling period, used when there is no time column (or to override it).
+
+    Raises:
+        TraceError: as :func:`read_csv`; an unknown ``format``; a Parquet or Feather file
+            without pyarrow installed (the message names the ``[arrow]`` extra) or that pyarrow
+            cannot read.
+
+    Example:
+        >>> import io
+        >>> read_trace(io.StringIO("time,x\\n0,1\\n1,2\\n"), format="csv").signals["x"].tolist()
+        [1.0, 2.0]
+    """
+    fmt = format if format is not None else _format_of(path_or_dash)
+    if fmt not in FORMATS:
+        raise TraceError(f"unknown trace format {fmt!r} (known: {', '.join(FORMATS)})")
+    if fmt == "csv":
+        return read_csv(path_or_dash, time_column=time_column, dt=dt)
+    from stl import _arrow
+
+    source, data = _read_bytes(path_or_dash)
+    _check_dt(dt, source)
+    names, columns = _arrow.read_table(data, fmt, source)
+    if not names:
+        raise TraceError("the file has no columns", source=source)
+    _check_names(names, source)
+    if time_column not in names and dt is None:
+        raise _no_time_column(time_column, names, source)
+    values = [_arrow.column_values(c, n, i, source) for i, (n, c) in enumerate(zip(names, columns), 1)]
+    if values[0].shape[0] == 0:
+        raise TraceError("no data rows", source=source)
+    for col, (name, v) in enumerate(zip(names, values), start=1):
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            k = int(bad[0])
+            raise TraceError(
+                f"row {k + 1}, column {name!r} (column {col}): {v[k]} is not a finite number",
+                source=source,
+            )
+    return _make_trace(values, None, names, time_column, dt, source)
+
+
+def _format_of(obj: Any) -> str:
+    if isinstance(obj, (str, os.PathLike)) and str(obj) != "-":
+        return _EXTENSIONS.get(Path(obj).suffix.lower(), "csv")
+    return "csv"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,14 +198,18 @@ def read_csv(
     header, body, header_line = _split_header(data, source)
     names = _parse_header(header, header_line, source)
     if time_column not in names and dt is None:
-        raise TraceError(
-            f"no column named {time_column!r} (columns: {', '.join(names)}); "
-            "name the time column with --time-column or give the sampling period with --dt",
-            source=source,
-            line=header_line,
-        )
-    values, lines = _parse_body(body, len(names), names, header_line, source)
-    return _make_trace(values, lines, names, time_column, dt, source)
+        raise _no_time_column(time_column, names, source, header_line)
+    columns, lines = _parse_body(body, len(names), names, header_line, source)
+    return _make_trace(columns, lines, names, time_column, dt, source)
+
+
+def _no_time_column(time_column: str, names: list[str], source: str, line: int | None = None):
+    return TraceError(
+        f"no column named {time_column!r} (columns: {', '.join(names)}); "
+        "name the time column with --time-column or give the sampling period with --dt",
+        source=source,
+        line=line,
+    )
 
 
 def _read_bytes(obj: Any) -> tuple[str, bytes]:
@@ -192,6 +274,12 @@ def _parse_header(header: bytes, line: int, source: str) -> list[str]:
             source=source,
             line=line,
         )
+    _check_names(names, source, line)
+    return names
+
+
+def _check_names(names: list[str], source: str, line: int | None = None) -> None:
+    """Every column name non-empty and distinct (``line``: the header's, for a CSV)."""
     seen: dict[str, int] = {}
     for col, name in enumerate(names, start=1):
         if not name:
@@ -204,7 +292,6 @@ def _parse_header(header: bytes, line: int, source: str) -> list[str]:
                 column=col,
             )
         seen[name] = col
-    return names
 
 
 def _unquote(name: str) -> str:
@@ -223,15 +310,25 @@ def _is_number(text: str) -> bool:
 
 def _parse_body(
     body: bytes, ncols: int, names: list[str], header_line: int, source: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """Values ``[T, ncols]`` and the file line of each row, ``[T]``."""
-    body = body.rstrip()
-    if not body:
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """The ``ncols`` columns (each ``[T]``) and the file line of each row, ``[T]``."""
+    end = len(body)
+    while end and body[end - 1] in b" \t\n\r\x0b\x0c":  # rstrip without copying a large body
+        end -= 1
+    if not end:
         raise TraceError("no data rows after the header", source=source, line=header_line)
-    values = _parse_body_fast(body, ncols)
-    if values is not None:
-        return values, np.arange(header_line + 1, header_line + 1 + values.shape[0])
-    return _parse_body_slow(body, ncols, names, header_line + 1, source)
+    from stl import _arrow
+
+    columns = _arrow.csv_columns(body, end, ncols)
+    if columns is None:
+        body = body[:end]
+        values = _parse_body_fast(body, ncols)
+        if values is None:
+            values, lines = _parse_body_slow(body, ncols, names, header_line + 1, source)
+            return [values[:, c] for c in range(ncols)], lines
+        columns = [values[:, c] for c in range(ncols)]
+    nrows = columns[0].shape[0]
+    return columns, np.arange(header_line + 1, header_line + 1 + nrows)
 
 
 def _parse_body_fast(body: bytes, ncols: int) -> np.ndarray | None:
@@ -307,16 +404,18 @@ def _parse_body_slow(
 
 
 def _make_trace(
-    values: np.ndarray,
-    lines: np.ndarray,
+    columns: list[np.ndarray],
+    lines: np.ndarray | None,
     names: list[str],
     time_column: str,
     dt: float | None,
     source: str,
 ) -> Trace:
-    nrows = values.shape[0]
+    """The trace of parsed columns; ``lines`` are the rows' file lines (``None``: no lines,
+    errors name the 1-based row)."""
+    nrows = columns[0].shape[0]
     signals = {
-        name: np.ascontiguousarray(values[:, col])
+        name: np.ascontiguousarray(columns[col])
         for col, name in enumerate(names)
         if name != time_column
     }
@@ -324,17 +423,17 @@ def _make_trace(
         time = np.arange(nrows, dtype=np.float64) * float(dt)
     else:
         tcol = names.index(time_column)
-        time = np.ascontiguousarray(values[:, tcol])
+        time = np.ascontiguousarray(columns[tcol])
         bad = np.flatnonzero(np.diff(time) <= 0)
         if bad.size:
             k = int(bad[0]) + 1
-            raise TraceError(
+            message = (
                 f"column {time_column!r}: time must be strictly increasing, "
-                f"but {_fmt(time[k])} follows {_fmt(time[k - 1])}",
-                source=source,
-                line=int(lines[k]),
-                column=tcol + 1,
+                f"but {_fmt(time[k])} follows {_fmt(time[k - 1])}"
             )
+            if lines is None:
+                raise TraceError(f"row {k + 1}, {message}", source=source)
+            raise TraceError(message, source=source, line=int(lines[k]), column=tcol + 1)
     return _freeze(time, signals, source)
 
 

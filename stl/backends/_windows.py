@@ -46,6 +46,7 @@ from stl.errors import TraceError
 
 __all__ = [
     "check_time",
+    "grid_period",
     "sample_window",
     "since_unbounded",
     "sliding_max",
@@ -234,6 +235,21 @@ def sample_window(time: np.ndarray, a: float, b: float, past: bool) -> tuple[int
     ok = _check_side(time, low, kb if past else ka, past, lower=True)
     ok = ok and _check_side(time, high, ka if past else kb, past, lower=False)
     return (ka, kb) if ok else None
+
+
+def grid_period(time: np.ndarray) -> float | None:
+    """``dt`` if ``time`` is exactly ``np.arange(T) * dt`` (as a uniform trace read from a file
+    usually is), else ``None``; then :func:`uniform_window` applies to it. One O(T) pass.
+
+    Example:
+        >>> grid_period(np.arange(4) * 0.5), grid_period(np.array([0.0, 1.0, 3.0]))
+        (0.5, None)
+    """
+    n = time.shape[0]
+    if n < 2 or time[0] != 0.0:
+        return None
+    step = float(time[-1]) / (n - 1)
+    return step if np.array_equal(time, np.arange(n, dtype=np.float64) * step) else None
 
 
 def uniform_window(n: int, dt: float, a: float, b: float, past: bool) -> tuple[int, int] | None:

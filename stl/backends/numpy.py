@@ -151,7 +151,8 @@ class _Context:
         self.signals = signals
         self.n = n
         self._time = time
-        self.dt = dt  # the period when time is uniform by construction (time=None)
+        # The period when the time stamps are arange(n) * dt: given (time=None) or detected.
+        self.dt = dt if time is None else W.grid_period(time)
         self.memo: dict[S.Node, np.ndarray] = {}
 
     @property
@@ -167,7 +168,7 @@ class _Context:
         return out.flags.owndata and not any(out is a for a in self.signals.values())
 
     def offsets(self, interval: S.Interval, past: bool) -> tuple[int, int] | None:
-        """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) for ``dt`` traces."""
+        """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) on a uniform grid."""
         if self.dt is not None:
             return W.uniform_window(self.n, self.dt, interval.lo, interval.hi, past)
         return W.sample_window(self.time, interval.lo, interval.hi, past)
