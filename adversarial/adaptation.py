@@ -16,9 +16,8 @@ from typing import Any
 import torch
 
 from adversarial.config import TrainConfig
-from adversarial.objective import combine, window_robustness
-from adversarial.policies import AttackerEnvironment, AttackerPopulation
-from adversarial.rollout import rollout
+from adversarial.game import Game, attacker_phase
+from adversarial.policies import AttackerPopulation
 from adversarial.system import Controller, System
 
 __all__ = ["adapt_attacker"]
@@ -33,8 +32,12 @@ def adapt_attacker(
     steps: int,
     *,
     seed: int,
+    name: str = "",
 ) -> AttackerPopulation:
     """A copy of ``attacker`` trained ``steps`` more Adam steps to minimise J against ``controller``.
+
+    This is :func:`adversarial.game.attacker_phase`, the attacker phase of training, with a
+    fresh batch of train-split initial states per step.
 
     Args:
         system: the plugin instance.
@@ -46,37 +49,30 @@ def adapt_attacker(
         steps: number of Adam steps (0 returns an unchanged copy).
         seed: seeds the initial states (train split) and the noise; the same seed for every
             controller, so that every controller is attacked from the same batches.
+        name: the controller's name, for error messages.
 
     Returns:
-        the adapted copy, in the dtype and on the device of ``attacker``.
+        the adapted copy, in the dtype and on the device of ``attacker``, frozen.
+
+    Raises:
+        TrainingError: the adaptation diverged (a non-finite objective or gradient).
+        NonFiniteError: the plugin produced NaN or infinity.
     """
     adapted = copy.deepcopy(attacker)
     if steps <= 0:
-        return adapted
+        return adapted.requires_grad_(False)
+    adapted.requires_grad_(True)
     param = next(adapted.parameters())
     dtype, device = param.dtype, param.device
     state_gen = torch.Generator().manual_seed(seed)
     noise_gen = torch.Generator(device=device).manual_seed(seed + 1)
-    horizon = config.horizon_at(config.iterations - 1)
-    temperature = config.temperature_at(config.iterations - 1)
+    last = config.iterations - 1
     opt = torch.optim.Adam(adapted.parameters(), lr=config.lr_attacker)
-    clip = config.grad_clip if config.grad_clip is not None else float("inf")
-    env = AttackerEnvironment(adapted)
-    K = adapted.members
+    batches = (system.sample_initial(config.batch_size, state_gen, "train", dtype).to(device)
+               for _ in range(steps))
     with torch.enable_grad():
-        for _ in range(steps):
-            initial = system.sample_initial(config.batch_size, state_gen, "train", dtype).to(device)
-            run = rollout(system, controller, env, initial.repeat(K, 1), horizon, generator=noise_gen)
-            per_req = window_robustness(spec, system.signal_values(run.states), config.h,
-                                        dt=system.dt, semantics=config.semantics,
-                                        temperature=temperature)
-            J = combine(spec, per_req).sum(dim=-1).reshape(K, -1)
-            loss = J.mean(dim=1).sum()
-            if not torch.isfinite(loss):  # keep the last finite weights rather than diverge
-                break
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(adapted.parameters(), clip)
-            opt.step()
-    adapted.requires_grad_(False)
-    return adapted
+        attacker_phase(Game(system, spec, config.h, config.semantics), controller, adapted, opt,
+                       batches, config.horizon_at(last), generator=noise_gen,
+                       temperature=config.temperature_at(last), clip=config.grad_clip,
+                       where=f"adapting the attacker to {name or 'a controller'} before evaluation")
+    return adapted.requires_grad_(False)

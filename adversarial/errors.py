@@ -6,6 +6,7 @@
     └── AdversarialError         every error of this package
         ├── ConfigError          an unknown hyperparameter or a value of the wrong type
         ├── PluginError          an unknown plugin, or one that failed to import
+        │   └── NonFiniteError   a plugin produced a NaN/inf state, observation, signal or action
         ├── SystemCheckError     a plugin that breaks the protocol (see adversarial.checks)
         └── TrainingError        training diverged (NaN/inf) or a run directory is unusable
 
@@ -16,7 +17,8 @@ from __future__ import annotations
 
 from stl.errors import STLError
 
-__all__ = ["AdversarialError", "ConfigError", "PluginError", "SystemCheckError", "TrainingError"]
+__all__ = ["AdversarialError", "ConfigError", "NonFiniteError", "PluginError", "SystemCheckError",
+           "TrainingError"]
 
 
 class AdversarialError(STLError):
@@ -29,6 +31,12 @@ class ConfigError(AdversarialError):
 
 class PluginError(AdversarialError):
     """An unknown plugin name, or a plugin whose entry point failed to import."""
+
+
+class NonFiniteError(PluginError):
+    """A plugin's step, observation, signals or scripted player produced NaN or infinity from
+    finite inputs (a plugin's fault: exit status 2). A trained network's non-finite output is a
+    :class:`TrainingError` instead (training diverged: exit status 1)."""
 
 
 class SystemCheckError(AdversarialError):

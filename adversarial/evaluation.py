@@ -38,6 +38,7 @@ import torch
 
 from adversarial.adaptation import adapt_attacker
 from adversarial.config import TrainConfig
+from adversarial.game import checked_signals, per_member, repeat_members
 from adversarial.objective import combine
 from adversarial.policies import (
     AttackerEnvironment,
@@ -102,24 +103,29 @@ class Evaluation:
     spec: Any = None
 
 
-def _requirement_scores(system: System, spec: Any, states: torch.Tensor) -> dict[str, torch.Tensor]:
+def _requirement_scores(system: System, spec: Any, states: torch.Tensor, where: str = ""
+                        ) -> dict[str, torch.Tensor]:
     from stl.syntax import Always
 
     # The NumPy backend is the reference exact monitor (float64, O(T) windows).
-    signals = {k: v.detach().cpu().double().numpy() for k, v in system.signal_values(states).items()}
+    signals = {k: v.detach().cpu().double().numpy()
+               for k, v in checked_signals(system, states, where).items()}
     return {req.name: torch.from_numpy(Always(req.formula).robustness(signals, dt=system.dt)[..., 0])
             .to(states.device) for req in spec.requirements}
 
 
 def _run_pair(system: System, spec: Any, controller: Controller, environment: Environment,
-              initial: torch.Tensor, steps: int, seed: int, members: int) -> tuple[dict, Rollout]:
+              initial: torch.Tensor, steps: int, seed: int, members: int, where: str = ""
+              ) -> tuple[dict, Rollout]:
     gen = torch.Generator(device=initial.device).manual_seed(seed)
     n = initial.shape[0]
-    run = rollout(system, controller, environment, initial.repeat(members, 1), steps, generator=gen)
-    scores = _requirement_scores(system, spec, run.states)
+    with torch.no_grad():
+        run = rollout(system, controller, environment, repeat_members(initial, members), steps,
+                      generator=gen, where=where)
+    scores = _requirement_scores(system, spec, run.states, where)
     if members > 1:
         # Keep, per state, the member whose rollout has the lowest weighted robustness.
-        combined = combine(spec, scores).reshape(members, n)
+        combined = per_member(combine(spec, scores), members)
         rows = combined.argmin(dim=0) * n + torch.arange(n, device=initial.device)
         scores = {k: v[rows] for k, v in scores.items()}
         run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
@@ -144,7 +150,6 @@ def _rows(ctrl: str, env: str, scores: dict[str, np.ndarray], sets: dict[str, np
     return rows
 
 
-@torch.no_grad()
 def evaluate(
     system: System,
     spec: Any,
@@ -166,7 +171,8 @@ def evaluate(
     device = torch.device(config.device)
     gen = torch.Generator().manual_seed(config.test_seed)
     initial = system.sample_initial(config.n_test, gen, "test", torch.float64).to(device)
-    codes = system.certify(initial, config.H_test).cpu().numpy()
+    with torch.no_grad():
+        codes = system.certify(initial, config.H_test).cpu().numpy()
     sets = {"all": np.ones(len(codes), dtype=bool)}
     if (codes != UNDETERMINED).any():
         for name, code in (("viable", VIABLE), ("lost", LOST)):
@@ -188,7 +194,7 @@ def evaluate(
             target = DefenderController(frozen) if cname == DEFENDER else controller
             adapted[cname] = AttackerEnvironment(_float64(adapt_attacker(
                 system, spec, target, attacker, config, config.eval_attacker_steps,
-                seed=config.test_seed + 7)))
+                seed=config.test_seed + 7, name=cname)))
 
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
@@ -199,7 +205,8 @@ def evaluate(
             if ename == ATTACKER:
                 environment = adapted.get(cname, environment)
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
-                                      config.H_test, config.test_seed + 1, members)
+                                      config.H_test, config.test_seed + 1, members,
+                                      f"in evaluation ({cname} against {ename})")
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
             combined = combine(spec, scores)
             keep = None

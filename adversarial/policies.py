@@ -197,6 +197,8 @@ class AttackerPopulation(nn.Module):
 class DefenderController(Controller):
     """A :class:`Defender` as a memoryless :class:`~adversarial.system.Controller`."""
 
+    learned = True  # a non-finite action of a network means training diverged (rollout's guard)
+
     def __init__(self, defender: Defender) -> None:
         self.defender = defender
 
@@ -213,6 +215,8 @@ class AttackerEnvironment(Environment):
     Draws fresh noise ``z ~ N(0, I)`` every step from the generator given to :meth:`reset`
     (the memory); rollouts from the same generator state are identical.
     """
+
+    learned = True
 
     def __init__(self, population: AttackerPopulation) -> None:
         self.population = population

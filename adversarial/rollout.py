@@ -28,9 +28,10 @@ from typing import Any
 
 import torch
 
+from adversarial.errors import NonFiniteError, TrainingError
 from adversarial.system import Controller, Environment, System
 
-__all__ = ["Rollout", "StackedEnvironment", "rollout"]
+__all__ = ["Rollout", "StackedEnvironment", "check_finite", "rollout"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ def rollout(
     steps: int,
     *,
     generator: torch.Generator | None = None,
+    where: str = "",
 ) -> Rollout:
     """Simulate ``steps`` steps from ``initial [B, S]``, all ``B`` rollouts at once.
 
@@ -68,9 +70,16 @@ def rollout(
         initial: initial states ``[B, S]``; their dtype and device are the rollout's.
         steps: number of steps (>= 0).
         generator: passed to both players' ``reset`` (noise, random profiles).
+        where: what the rollout is for (``"in the attacker phase at iteration 3"``), appended
+            to the guard's message.
 
     Returns:
         a :class:`Rollout`; differentiable in every parameter the players and ``step`` use.
+
+    Raises:
+        NonFiniteError: a state, an observation or a plugin player's action became NaN or
+            infinite (see :func:`check_finite`).
+        TrainingError: a trained network's action did (training diverged).
     """
     state = initial
     mem_a = controller.reset(initial, generator)
@@ -87,12 +96,75 @@ def rollout(
     batch = initial.shape[0]
     empty = initial.new_zeros((batch, 0, 0))
     time = torch.arange(steps + 1, dtype=torch.float64, device=initial.device) * system.dt
-    return Rollout(
+    run = Rollout(
         states=torch.stack(states, dim=1),
         u_a=torch.stack(u_as, dim=1) if u_as else empty,
         u_e=torch.stack(u_es, dim=1) if u_es else empty,
         time=time,
     )
+    check_finite(system, run, controller, environment, where)
+    return run
+
+
+def _first_bad(x: torch.Tensor) -> tuple[int, int, int] | None:
+    """``(step, row, component)`` of the first non-finite entry of ``x [B, T, C]`` (step first)."""
+    bad = ~torch.isfinite(x.detach())
+    if not bad.any():
+        return None
+    steps = bad.any(dim=2).any(dim=0).nonzero()[0, 0].item()
+    row = bad[:, steps].any(dim=1).nonzero()[0, 0].item()
+    comp = bad[row, steps].nonzero()[0, 0].item()
+    return int(steps), int(row), int(comp)
+
+
+def _plugin_name(system: System) -> str:
+    return getattr(system, "name", type(system).__name__)
+
+
+def check_finite(system: System, run: Rollout, controller: Controller, environment: Environment,
+                 where: str = "") -> None:
+    """Stop at the first NaN or infinity of a rollout, naming its source in one line.
+
+    One ``isfinite`` test per tensor when all is well. Otherwise, in time order (at step ``i``:
+    the state, the observations, the defender's then the attacker's action), the first
+    non-finite value is blamed on what produced it from finite inputs: the plugin's ``step``
+    (a state), ``observe_*`` (an observation) or a plugin player (a baseline or scripted
+    environment's action): :class:`NonFiniteError`. A trained network's action (a player with
+    ``learned = True``) is training divergence: :class:`TrainingError`.
+    """
+    tensors = (run.states, run.u_a, run.u_e)
+    if all(bool(torch.isfinite(t.detach()).all()) for t in tensors):
+        return
+    plugin, suffix = _plugin_name(system), f" {where}" if where else ""
+    firsts = {name: _first_bad(t) for name, t in zip(("state", "u_a", "u_e"), tensors)}
+    # Order of appearance at one step: the state, then the actions computed from it.
+    order = {"state": 0, "u_a": 1, "u_e": 2}
+    kind, (step, row, comp) = min(((k, v) for k, v in firsts.items() if v is not None),
+                                  key=lambda kv: (kv[1][0], order[kv[0]]))
+    if kind == "state":
+        value = run.states[row, step, comp].item()
+        raise NonFiniteError(
+            f"plugin {plugin!r}: step produced a non-finite state, {system.state_names[comp]} = "
+            f"{value}, at step {step} (rollout row {row}, from a finite state and actions){suffix}")
+    player, state = (controller, "defender") if kind == "u_a" else (environment, "attacker")
+    observe = system.observe_defender if state == "defender" else system.observe_attacker
+    obs = observe(run.states[row : row + 1, step]).detach()
+    if not bool(torch.isfinite(obs).all()):
+        names = system.defender_obs if state == "defender" else system.attacker_obs
+        j = int((~torch.isfinite(obs[0])).nonzero()[0, 0])
+        raise NonFiniteError(
+            f"plugin {plugin!r}: observe_{state} gave a non-finite {names[j]} = {obs[0, j].item()} "
+            f"from a finite state at step {step} (rollout row {row}){suffix}")
+    if isinstance(player, StackedEnvironment):
+        player = player.part_of(row)
+    action = system.action_space(state).names[comp]
+    value = (run.u_a if kind == "u_a" else run.u_e)[row, step, comp].item()
+    if getattr(player, "learned", False):
+        raise TrainingError(f"the trained {state} network's action {action} = {value} at step "
+                            f"{step} (rollout row {row}) is non-finite: training diverged{suffix}")
+    raise NonFiniteError(
+        f"plugin {plugin!r}: {state} player {type(player).__name__} gave a non-finite action "
+        f"{action} = {value} at step {step} (rollout row {row}){suffix}")
 
 
 class StackedEnvironment(Environment):
@@ -112,6 +184,15 @@ class StackedEnvironment(Environment):
     def __init__(self, parts: list[tuple[Environment, int]]) -> None:
         self.parts = parts
         self.sizes = [n for _, n in parts]
+
+    def part_of(self, row: int) -> Environment:
+        """The environment that acts on batch row ``row``."""
+        end = 0
+        for env, n in self.parts:
+            end += n
+            if row < end:
+                return env
+        raise IndexError(f"row {row} is outside the {end} rows of the stacked environments")
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
         chunks = torch.split(state, self.sizes)

@@ -28,13 +28,13 @@ Example:
 from __future__ import annotations
 
 import json
-import math
 import os
 import random
 import signal
+import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,17 +45,12 @@ import torch
 
 from adversarial.config import TrainConfig
 from adversarial.errors import TrainingError
-from adversarial.objective import combine, window_robustness
-from adversarial.policies import (
-    AttackerEnvironment,
-    AttackerPopulation,
-    Defender,
-    DefenderController,
-)
-from adversarial.rollout import StackedEnvironment, rollout
+from adversarial.game import Game, adam_step, attacker_phase, frozen
+from adversarial.policies import AttackerPopulation, Defender, DefenderController
 from adversarial.system import Environment, System
 
-__all__ = ["CHECKPOINT", "METRICS", "TrainResult", "Trainer"]
+__all__ = ["CHECKPOINT", "METRICS", "Callback", "Checkpoints", "MetricsLog", "Progress",
+           "TrainResult", "Trainer"]
 
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.jsonl"
@@ -169,6 +164,7 @@ class Trainer:
         self.opt_defender = torch.optim.Adam(self.defender.parameters(), lr=config.lr_defender)
         self.opt_attacker = torch.optim.Adam(self.attacker.parameters(), lr=config.lr_attacker)
         self.scripted = self._select_scripted()
+        self.game = Game(system, spec, config.h, config.semantics)
         self.iteration = 0
         self.train_seconds = 0.0
         self.member_J = torch.zeros(config.attackers, dtype=torch.float64)
@@ -199,39 +195,6 @@ class Trainer:
 
     # --- one iteration -------------------------------------------------------------------
 
-    def _terms(self, initial: torch.Tensor, environment: Environment, H: int, temperature: float | None
-               ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-rollout J ``[N]`` and satisfied flags ``[N]`` of one batched rollout."""
-        cfg = self.config
-        run = rollout(self.system, DefenderController(self.defender), environment, initial, H,
-                      generator=self.noise_gen)
-        signals = self.system.signal_values(run.states)
-        per_req = window_robustness(self.spec, signals, cfg.h, dt=self.system.dt,
-                                    semantics=cfg.semantics, temperature=temperature)
-        J = combine(self.spec, per_req).sum(dim=-1)
-        ok = torch.stack([r.detach().amin(dim=-1) > 0 for r in per_req.values()]).all(dim=0)
-        return J, ok
-
-    def _against_attackers(self, initial: torch.Tensor, H: int, temperature: float | None
-                           ) -> tuple[torch.Tensor, torch.Tensor]:
-        """J ``[K, B]`` and satisfied ``[K, B]``: every state against every member."""
-        K, B = self.config.attackers, initial.shape[0]
-        J, ok = self._terms(initial.repeat(K, 1), AttackerEnvironment(self.attacker), H, temperature)
-        return J.reshape(K, B), ok.reshape(K, B)
-
-    def _step(self, loss: torch.Tensor, module: torch.nn.Module, opt: torch.optim.Optimizer,
-              phase: str, it: int, k: int) -> None:
-        opt.zero_grad(set_to_none=True)
-        where = f"in the {phase} phase at iteration {it + 1} (step {k + 1})"
-        if not torch.isfinite(loss):
-            self._diverged(f"non-finite objective ({loss.item()}) {where}")
-        loss.backward()
-        clip = self.config.grad_clip if self.config.grad_clip is not None else math.inf
-        norm = torch.nn.utils.clip_grad_norm_(module.parameters(), clip)
-        if not torch.isfinite(norm):
-            self._diverged(f"non-finite gradient {where}")
-        opt.step()
-
     def _diverged(self, message: str) -> None:
         if self.last_checkpoint is not None:
             ckpt = torch.load(self.last_checkpoint, weights_only=True)
@@ -249,32 +212,16 @@ class Trainer:
                 if key in state:
                     state[key][member].zero_()
 
-    def _defender_objective(self, initial: torch.Tensor, H: int, temperature: float | None
-                            ) -> tuple[torch.Tensor, torch.Tensor]:
-        """J ``[N]`` the defender maximises and satisfied flags, per the scripted-environment mode."""
+    def defender_objective(self, initial: torch.Tensor, H: int, temperature: float | None,
+                           where: str = "") -> tuple[torch.Tensor, torch.Tensor]:
+        """J ``[N]`` the defender maximises and satisfied flags (:meth:`Game.defender_objective`
+        with this run's settings)."""
         cfg = self.config
-        if cfg.scripted_worst:
-            # One rollout plays every state against every attacker member and every scripted
-            # environment; the defender's objective per state is the worst of them.
-            K, B = cfg.attackers, initial.shape[0]
-            parts = [(AttackerEnvironment(self.attacker), K * B)]
-            parts += [(env, B) for env in self.scripted.values()]
-            J, ok = self._terms(initial.repeat(len(parts) - 1 + K, 1), StackedEnvironment(parts),
-                                H, temperature)
-            J, ok = J.reshape(-1, B), ok.reshape(-1, B)
-            J = J.amin(dim=0) if cfg.defender_target == "worst" else J.mean(dim=0)
-            return J, ok.all(dim=0)
-        n_scripted = min(cfg.batch_size - 1, round(cfg.scripted_mix * cfg.batch_size)) if self.scripted else 0
-        J, ok = self._against_attackers(initial[n_scripted:], H, temperature)
-        J = J.amin(dim=0) if cfg.defender_target == "worst" else J.mean(dim=0)
-        parts, oks = [J], [ok.reshape(-1)]
-        chunks = torch.tensor_split(initial[:n_scripted], len(self.scripted)) if n_scripted else ()
-        for env, chunk in zip(self.scripted.values(), chunks):
-            if chunk.shape[0]:
-                Js, oks_ = self._terms(chunk, env, H, temperature)
-                parts.append(Js)
-                oks.append(oks_)
-        return torch.cat(parts), torch.cat(oks)
+        return self.game.defender_objective(
+            initial, DefenderController(self.defender), self.attacker, self.scripted, H,
+            target=cfg.defender_target, scripted_worst=cfg.scripted_worst,
+            scripted_mix=cfg.scripted_mix, generator=self.noise_gen, temperature=temperature,
+            where=where)
 
     def _iteration(self, it: int) -> dict[str, Any]:
         cfg = self.config
@@ -284,84 +231,85 @@ class Trainer:
         initial = self.system.sample_initial(cfg.batch_size, self.state_gen, "train", self.dtype)
         initial = initial.to(self.device)
 
-        J_attacker = None
-        self.defender.requires_grad_(False)
-        for k in range(cfg.attacker_steps):
-            J, _ = self._against_attackers(initial, H, temperature)
-            # Each member minimises its own batch mean; summing keeps their gradients apart.
-            self._step(J.mean(dim=1).sum(), self.attacker, self.opt_attacker, "attacker", it, k)
-            self.member_J = J.detach().mean(dim=1).to("cpu", torch.float64)
-            J_attacker = float(J.detach().mean())
-        self.defender.requires_grad_(True)
+        # 1. the attackers minimise J against the frozen defender, all on the same batch
+        J = attacker_phase(self.game, DefenderController(self.defender), self.attacker,
+                           self.opt_attacker, [initial] * cfg.attacker_steps, H,
+                           generator=self.noise_gen, temperature=temperature, clip=cfg.grad_clip,
+                           freeze=[self.defender], where=f"in the attacker phase at iteration {it + 1}")
+        if J is not None:
+            self.member_J = J.mean(dim=1).to("cpu", torch.float64)
 
-        self.attacker.requires_grad_(False)
-        for k in range(cfg.defender_steps):
-            J_all, ok_all = self._defender_objective(initial, H, temperature)
-            self._step(-J_all.mean(), self.defender, self.opt_defender, "defender", it, k)
-        self.attacker.requires_grad_(True)
+        # 2. the defender maximises its objective against the frozen attackers
+        with frozen(self.attacker):
+            for k in range(cfg.defender_steps):
+                at = f"in the defender phase at iteration {it + 1} (step {k + 1})"
+                J_all, ok_all = self.defender_objective(initial, H, temperature, at)
+                adam_step(-J_all.mean(), self.defender, self.opt_defender, cfg.grad_clip, at)
         return {
             "iteration": it + 1,
-            "J_attacker": J_attacker,
+            "J_attacker": None if J is None else float(J.mean()),
             "J_defender": float(J_all.detach().mean()),
             "satisfied": float(ok_all.float().mean()),
             "H": H,
             "temperature": temperature,
         }
 
+    def run_iteration(self) -> dict[str, Any]:
+        """Play one iteration (both phases) and return its metrics record.
+
+        Raises:
+            TrainingError: training diverged (naming the last good checkpoint).
+            NonFiniteError: the plugin produced NaN or infinity.
+        """
+        start = time.perf_counter()
+        try:
+            record = self._iteration(self.iteration)
+        except TrainingError as exc:
+            self._diverged(str(exc))
+        self.train_seconds += time.perf_counter() - start
+        self.iteration += 1
+        record["seconds"] = round(self.train_seconds, 6)
+        return record
+
     # --- the loop ------------------------------------------------------------------------
 
-    def train(self, *, until: int | None = None, progress: bool = False) -> TrainResult:
+    def train(self, *, until: int | None = None, progress: bool = False,
+              callbacks: Sequence[Callback] = ()) -> TrainResult:
         """Run iterations up to ``until`` (default: ``config.iterations``), from where it stands.
 
-        Writes a line to ``metrics.jsonl`` per iteration and a checkpoint every
-        ``checkpoint_every`` iterations and at the end (with a run directory). The first Ctrl-C
-        finishes the current iteration, saves a checkpoint and returns (``interrupted=True``).
+        Around the loop: :class:`MetricsLog` (a line per iteration in ``metrics.jsonl``) and
+        :class:`Checkpoints` (every ``checkpoint_every`` iterations and at the end), with a run
+        directory; :class:`Progress` if ``progress``; then ``callbacks`` (evaluation hooks,
+        sweep reporters), in that order. The first Ctrl-C finishes the current iteration, saves
+        a checkpoint and returns (``interrupted=True``).
 
         Raises:
             TrainingError: a non-finite objective or gradient (the last good checkpoint is kept).
+            NonFiniteError: the plugin produced NaN or infinity (one line naming it, the phase,
+                the step and the component).
         """
-        from tqdm.auto import tqdm
-
         end = self.config.iterations if until is None else min(until, self.config.iterations)
-        metrics = self._open_metrics()
+        hooks: list[Callback] = []
+        if self.run_dir is not None:
+            hooks += [MetricsLog(self.run_dir / METRICS), Checkpoints(self.config.checkpoint_every)]
+        if progress:
+            hooks.append(Progress())
+        hooks += list(callbacks)
         interrupt = _Interrupt()
-        bar = tqdm(total=end, initial=self.iteration, disable=not progress, unit="it",
-                   dynamic_ncols=True, leave=False)
         try:
+            for hook in hooks:
+                hook.on_train_start(self, end)
             with interrupt.installed():
                 while self.iteration < end and not interrupt.requested:
-                    start = time.perf_counter()
-                    record = self._iteration(self.iteration)
-                    self.train_seconds += time.perf_counter() - start
-                    self.iteration += 1
-                    record["seconds"] = round(self.train_seconds, 6)
-                    if metrics is not None:
-                        metrics.write(json.dumps(record) + "\n")
-                        metrics.flush()
-                    if self.iteration % self.config.checkpoint_every == 0:
-                        self.save_checkpoint()
-                    bar.update(1)
-                    bar.set_postfix(J=f"{record['J_defender']:.3g}", sat=f"{record['satisfied']:.2f}")
-            self.save_checkpoint()
+                    record = self.run_iteration()
+                    for hook in hooks:
+                        hook.on_iteration_end(self, record)
+            for hook in hooks:
+                hook.on_train_end(self)
         finally:
-            bar.close()
-            if metrics is not None:
-                metrics.close()
+            for hook in hooks:
+                hook.close()
         return TrainResult(self.iteration, self.train_seconds, interrupt.requested, self.last_checkpoint)
-
-    def _open_metrics(self) -> Any:
-        if self.run_dir is None:
-            return None
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        path = self.run_dir / METRICS
-        # After a resume, drop lines written after the checkpoint: they are recomputed exactly.
-        if path.exists():
-            keep = [ln for ln in path.read_text().splitlines()
-                    if ln.strip() and json.loads(ln)["iteration"] <= self.iteration]
-            tmp = path.with_name(f".{path.name}.tmp")
-            tmp.write_text("".join(ln + "\n" for ln in keep))
-            os.replace(tmp, path)
-        return path.open("a")
 
     # --- checkpoints ---------------------------------------------------------------------
 
@@ -439,3 +387,118 @@ class Trainer:
             raise TrainingError(f"cannot read checkpoint {path}: {type(exc).__name__}: {exc}") from None
         self.load_state_dict(state)
         self.last_checkpoint = path
+
+
+# --- callbacks ----------------------------------------------------------------------------
+
+
+class Callback:
+    """A hook around :meth:`Trainer.train`'s loop (in the manner of stable-baselines3).
+
+    Override what you need: ``on_train_start(trainer, end)`` before the first iteration,
+    ``on_iteration_end(trainer, record)`` after each (``record`` is the metrics line),
+    ``on_train_end(trainer)`` when the loop ends normally or on Ctrl-C, and ``close()`` always,
+    also after an error.
+
+    Example:
+        >>> class Every(Callback):
+        ...     def __init__(self): self.seen = []
+        ...     def on_iteration_end(self, trainer, record): self.seen.append(record["iteration"])
+    """
+
+    def on_train_start(self, trainer: Trainer, end: int) -> None:
+        """Called once before the first iteration (``end``: the iteration training stops at)."""
+
+    def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
+        """Called after each iteration with its metrics record."""
+
+    def on_train_end(self, trainer: Trainer) -> None:
+        """Called when the loop ends without an error (done, or interrupted)."""
+
+    def close(self) -> None:
+        """Called last, whatever happened."""
+
+
+class MetricsLog(Callback):
+    """Appends each iteration's record to ``metrics.jsonl`` (flushed per line).
+
+    After a resume it first drops the lines written after the checkpoint: they are recomputed
+    exactly, so the file always holds one line per iteration done.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.file = Path(path), None
+
+    def on_train_start(self, trainer: Trainer, end: int) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.exists():
+            keep = [ln for ln in self.path.read_text().splitlines()
+                    if ln.strip() and json.loads(ln)["iteration"] <= trainer.iteration]
+            tmp = self.path.with_name(f".{self.path.name}.tmp")
+            tmp.write_text("".join(ln + "\n" for ln in keep))
+            os.replace(tmp, self.path)
+        self.file = self.path.open("a")
+
+    def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
+        self.file.write(json.dumps(record) + "\n")
+        self.file.flush()
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+            self.file = None
+
+
+class Checkpoints(Callback):
+    """Saves a checkpoint every ``every`` iterations and when the loop ends."""
+
+    def __init__(self, every: int) -> None:
+        self.every = every
+
+    def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
+        if trainer.iteration % self.every == 0:
+            trainer.save_checkpoint()
+
+    def on_train_end(self, trainer: Trainer) -> None:
+        trainer.save_checkpoint()
+
+
+class Progress(Callback):
+    """A progress bar on a terminal; otherwise (a log file, CI) one line every ``every`` seconds.
+
+    Args:
+        stream: where to write (default: ``sys.stderr``).
+        every: seconds between lines when ``stream`` is not a terminal (the last iteration is
+            always reported).
+    """
+
+    def __init__(self, stream: Any = None, every: float = 10.0) -> None:
+        self.stream, self.every = stream, every
+        self.bar, self.last, self.end = None, 0.0, 0
+
+    def on_train_start(self, trainer: Trainer, end: int) -> None:
+        stream = self.stream if self.stream is not None else sys.stderr
+        self.stream, self.end = stream, end
+        if getattr(stream, "isatty", lambda: False)():
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=end, initial=trainer.iteration, unit="it", dynamic_ncols=True,
+                            leave=False, file=stream)
+        self.last = time.monotonic()
+
+    def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
+        J, sat = f"{record['J_defender']:.3g}", f"{record['satisfied']:.2f}"
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(J=J, sat=sat)
+            return
+        now = time.monotonic()
+        if now - self.last >= self.every or trainer.iteration >= self.end:
+            self.last = now
+            print(f"iteration {trainer.iteration}/{self.end}: J {J}, satisfied {sat}, "
+                  f"{trainer.train_seconds:.0f} s", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None

@@ -9,7 +9,7 @@ import torch
 from adversarial.adaptation import adapt_attacker
 from adversarial.errors import ConfigError
 from adversarial.objective import objective
-from adversarial.policies import AttackerEnvironment, AttackerPopulation
+from adversarial.policies import AttackerEnvironment, AttackerPopulation, DefenderController
 from adversarial.rollout import StackedEnvironment, rollout
 from adversarial.training import Trainer
 
@@ -50,9 +50,10 @@ def test_scripted_worst_objective_is_the_minimum_over_opponents(toy, toy_spec, f
     cfg = fast_config("scripted_worst=true", "scripted_envs=push,zero")
     trainer = Trainer(toy, toy_spec, cfg)
     initial = toy.sample_initial(6, torch.Generator().manual_seed(3))
-    J, _ = trainer._defender_objective(initial, cfg.H, None)
+    J, _ = trainer.defender_objective(initial, cfg.H, None)
     for env in trainer.scripted.values():
-        Js, _ = trainer._terms(initial, env, cfg.H, None)
+        Js, _ = trainer.game.play(initial, DefenderController(trainer.defender), env, cfg.H,
+                                  generator=trainer.noise_gen)
         assert (J <= Js + 1e-6).all()
 
 
