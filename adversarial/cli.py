@@ -22,8 +22,9 @@ checkpoint and rewrites its report; with ``--system`` (only the parameters the p
 ``evaluation_params``) the trained networks are evaluated on the changed system and the report
 goes to ``--out`` (default ``RUN_DIR/eval-KEY=VALUE...``).
 
-Exit status: 0 done; 1 training failed (non-finite objective: the last good checkpoint is kept);
-2 bad input (unknown plugin, a plugin that fails its check, bad spec or signal names, bad
+Exit status: 0 done; 1 training diverged (non-finite objective, gradient or network output: the
+last good checkpoint is kept); 2 bad input (unknown plugin, a plugin that fails its check or
+produces NaN/inf during the run, bad spec or signal names, bad
 ``--set`` / ``--system``, missing files), one line on stderr; 130 interrupted by Ctrl-C (a
 checkpoint was saved: continue with ``--resume``).
 """
@@ -421,9 +422,11 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     _set_threads(trainer.config.threads)
     try:
         result = trainer.train(progress=not args.no_progress)
-    except TrainingError as err:
+    except TrainingError as err:  # diverged: exit 1
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1
+    except STLError as err:  # the plugin produced NaN/inf (NonFiniteError): its fault, exit 2
+        return _fail("advtrain", err)
     if result.interrupted:
         print(f"interrupted at iteration {result.iterations}; checkpoint saved; continue with "
               f"advtrain --resume {run_dir}", file=sys.stderr)
@@ -433,6 +436,11 @@ def train_main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         report = _evaluate_and_report(trainer, run_dir)
+    except TrainingError as err:  # the attacker's adaptation diverged
+        print(f"advtrain: error: {err}", file=sys.stderr)
+        return 1
+    except STLError as err:
+        return _fail("advtrain", err)
     except KeyboardInterrupt:
         print(f"interrupted during evaluation; the checkpoint is saved: adveval {run_dir}",
               file=sys.stderr)

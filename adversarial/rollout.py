@@ -144,8 +144,9 @@ def check_finite(system: System, run: Rollout, controller: Controller, environme
     if kind == "state":
         value = run.states[row, step, comp].item()
         raise NonFiniteError(
-            f"plugin {plugin!r}: step produced a non-finite state, {system.state_names[comp]} = "
-            f"{value}, at step {step} (rollout row {row}, from a finite state and actions){suffix}")
+            f"plugin {plugin!r}: step produced a non-finite state {system.state_names[comp]} = "
+            f"{value} at sample {step} (rollout row {row}; the state and actions of sample "
+            f"{step - 1} were finite){suffix}")
     player, state = (controller, "defender") if kind == "u_a" else (environment, "attacker")
     observe = system.observe_defender if state == "defender" else system.observe_attacker
     obs = observe(run.states[row : row + 1, step]).detach()

@@ -9,7 +9,7 @@ import signal
 import pytest
 import torch
 
-from adversarial.errors import ConfigError, TrainingError
+from adversarial.errors import ConfigError, NonFiniteError, TrainingError
 from adversarial.objective import objective
 from adversarial.policies import AttackerEnvironment, DefenderController
 from adversarial.rollout import rollout
@@ -118,11 +118,22 @@ def test_nan_stops_with_a_clear_message_and_keeps_the_checkpoint(toy, toy_spec, 
     good = torch.load(tmp_path / CHECKPOINT, weights_only=True)
     real_step = toy.step
     toy.step = lambda s, ua, ue, t: real_step(s, ua, ue, t) * float("nan")
-    with pytest.raises(TrainingError, match=r"non-finite objective .* attacker phase at iteration 5"
-                                            r".*last good checkpoint: .*iteration 4"):
+    with pytest.raises(NonFiniteError, match=r"^plugin 'toy': step produced a non-finite state x = nan "
+                                             r"at sample 1 .* attacker phase at iteration 5 \(step 1\)$"):
         trainer.train()
     kept = torch.load(tmp_path / CHECKPOINT, weights_only=True)
     _assert_equal(good["defender"], kept["defender"])
+
+
+def test_divergence_exits_with_the_last_good_checkpoint(toy, toy_spec, fast_config, tmp_path):
+    trainer = Trainer(toy, toy_spec, fast_config("iterations=10", "checkpoint_every=2"), tmp_path)
+    trainer.train(until=4)
+    with torch.no_grad():
+        trainer.attacker.net.weights[0].fill_(float("inf"))  # as if an Adam step had blown up
+    with pytest.raises(TrainingError, match=r"training stopped: the trained attacker network's action "
+                                            r"w = nan .* diverged in the attacker phase at iteration 5"
+                                            r".*last good checkpoint: .*iteration 4\)$"):
+        trainer.train()
 
 
 def test_ctrl_c_saves_a_checkpoint_and_stops(toy, toy_spec, fast_config, tmp_path):
