@@ -184,6 +184,11 @@ class System(abc.ABC):
         defender_action, attacker_action: :class:`ActionSpace` of each player.
         defender_obs, attacker_obs: names of the observation components.
         noise_dim: dimension of the attacker's noise ``z ~ N(0, I)``.
+        defender_copies: ``K >= 1`` agents sharing one defender network (default 1). With
+            ``K > 1``, ``defender_obs`` is ``K`` equal blocks (agent ``k``'s observation) and
+            ``defender_action`` ``K`` equal blocks (agent ``k``'s action); the trainer's network
+            maps one observation block to one action block and is applied to every block, so
+            its weights do not depend on ``K`` (an n-car platoon's followers).
         default_spec: path of the default spec file (``.stl``).
         default_hparams: training hyperparameters (see ``adversarial.config``) this system
             prefers: ``H, h, iterations, attacker_steps, defender_steps, batch_size, ...``
@@ -226,6 +231,7 @@ class System(abc.ABC):
     defender_obs: tuple[str, ...]
     attacker_obs: tuple[str, ...]
     noise_dim: int = 2
+    defender_copies: int = 1
     default_spec: Path
     default_hparams: Mapping[str, Any] = {}
     time_unit: str = "s"
