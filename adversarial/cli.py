@@ -148,13 +148,8 @@ def _print_table(report: dict[str, Any]) -> None:
     The full rows (mean and min robustness too) are in report.md and report.json; the terminal
     gets the figure people look for first.
     """
-    rows = report["evaluation"]
-    envs = list(dict.fromkeys(r["environment"] for r in rows))
-    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
-    cell = {(r["requirement"], r["test_set"], r["controller"], r["environment"]):
-            r["satisfied_fraction"] for r in rows}
-    groups = list(dict.fromkeys((r["requirement"], r["test_set"]) for r in rows))
-    counts = report.get("certification") or {}
+    from adversarial.report import satisfaction_tables
+
     try:
         from rich.console import Console
         from rich.table import Table
@@ -165,21 +160,18 @@ def _print_table(report: dict[str, Any]) -> None:
         console = Console()
         if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
             console = Console(width=140)
-    for req, test_set in groups:
-        n = counts.get(test_set, counts.get("total")) if test_set != "all" else counts.get("total")
-        title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
-        body = [[c] + [_fraction(cell.get((req, test_set, c, e))) for e in envs] for c in ctrls]
+    for title, header, body in satisfaction_tables(report):
         if console is None:
             print(title)
-            widths = [max(len(x) for x in col) for col in zip(["controller", *envs], *body)]
-            for row in (["controller", *envs], *body):
+            widths = [max(len(x) for x in col) for col in zip(header, *body)]
+            for row in (header, *body):
                 print("  ".join(x.rjust(w) if i else x.ljust(w)
                                 for i, (x, w) in enumerate(zip(row, widths))))
             print()
             continue
         table = Table(title=title, title_justify="left")
         table.add_column("controller")
-        for env in envs:
+        for env in header[1:]:
             table.add_column(env, justify="right")
         for row in body:
             table.add_row(*row)
@@ -191,10 +183,6 @@ def _print_table(report: dict[str, Any]) -> None:
         if f["environment"] == "attacker":
             print(f"attacker falsifies {f['controller']} on {f['falsified_fraction']:.1%} "
                   f"of {f['lost_states']} lost states")
-
-
-def _fraction(x: float | None) -> str:
-    return "-" if x is None else f"{x:.3f}"
 
 
 def _num(x: Any) -> str:

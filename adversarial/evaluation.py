@@ -7,7 +7,9 @@ For every pair there is one batched rollout over all test states.
 
 Per requirement ``phi`` a rollout scores ``rho = G(phi)`` at time 0: the minimum over the whole
 trajectory of the requirement's robustness signal, exact semantics. It is *satisfied* if
-``rho > 0``. Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
+``rho >= 0``, the verdict of ``stl check`` (:func:`satisfied`): the report's scenario files
+re-check to the same verdict and robustness with ``stl check scenarios/spec.stl FILE.csv``.
+Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
 
 The attacker with a population of ``K`` members: every state is rolled out against every member
 and the *per-state most violating member* (lowest weighted robustness, the spec's weights) is
@@ -49,7 +51,7 @@ from adversarial.policies import (
 from adversarial.rollout import Rollout, rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller, Environment, System
 
-__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate"]
+__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "satisfied"]
 
 DEFENDER, ATTACKER = "defender", "attacker"
 
@@ -103,6 +105,12 @@ class Evaluation:
     spec: Any = None
 
 
+def satisfied(rho: np.ndarray) -> np.ndarray:
+    """The verdict of a robustness value: ``rho >= 0``, the convention of ``stl check`` (a signal
+    touching a non-strict bound, robustness 0, satisfies it)."""
+    return np.asarray(rho) >= 0
+
+
 def _requirement_scores(system: System, spec: Any, states: torch.Tensor, where: str = ""
                         ) -> dict[str, torch.Tensor]:
     from stl.syntax import Always
@@ -143,7 +151,7 @@ def _rows(ctrl: str, env: str, scores: dict[str, np.ndarray], sets: dict[str, np
             sub = rho[mask]
             rows.append({
                 "controller": ctrl, "environment": env, "test_set": test_set, "requirement": req,
-                "satisfied_fraction": float((sub > 0).mean()),
+                "satisfied_fraction": float(satisfied(sub).mean()),
                 "robustness_mean": float(sub.mean()),
                 "robustness_min": float(sub.min()),
             })
@@ -215,7 +223,7 @@ def evaluate(
             pairs[cname, ename] = PairResult(cname, ename, scores, combined, keep)
             rows += _rows(cname, ename, scores, sets)
             if lost.any():
-                violated = np.stack([v <= 0 for v in scores.values()]).any(axis=0)
+                violated = np.stack([~satisfied(v) for v in scores.values()]).any(axis=0)
                 falsification.append({"controller": cname, "environment": ename,
                                       "lost_states": int(lost.sum()),
                                       "falsified_fraction": float(violated[lost].mean())})
@@ -224,9 +232,10 @@ def evaluate(
     for cname in controllers:
         pair = pairs[cname, ATTACKER]
         for rank, idx in enumerate(np.argsort(pair.combined, kind="stable")[: config.n_scenarios]):
-            violated = [k for k, v in pair.robustness.items() if v[idx] <= 0]
+            violated = [k for k, v in pair.robustness.items() if not satisfied(v[idx])]
             scenarios.append({"controller": cname, "rank": rank + 1, "state_index": int(idx),
-                              "robustness": float(pair.combined[idx]), "violated": violated})
+                              "robustness": float(pair.combined[idx]), "violated": violated,
+                              "requirements": {k: float(v[idx]) for k, v in pair.robustness.items()}})
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec)

@@ -10,12 +10,17 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
                      "satisfied_fraction", "robustness_mean", "robustness_min"}, ...],
      "certification": {"viable": int, "lost": int, "undetermined": int},
      "falsification": [{"controller", "environment", "lost_states", "falsified_fraction"}, ...],
-     "scenarios": [{"controller", "rank", "state_index", "robustness", "violated", "file"}, ...],
+     "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
+                    "requirements": {name: robustness}, "file"}, ...],
+     "scenario_spec": "scenarios/spec.stl" (or null without scenarios),
      "plots": [relative paths]}
 
 Scenario CSVs have a ``time`` column, one column per signal, and one per action component
 (``ua_<name>``, ``ue_<name>``); actions are held between samples, so the last row repeats the
-final action. ``stl check SPEC scenarios/FILE.csv`` re-checks them.
+final action. ``scenarios/spec.stl`` is the spec as the report evaluated it (each requirement
+under ``G`` over the whole trace, parameters substituted), so ``stl check scenarios/spec.stl
+scenarios/FILE.csv`` prints each scenario's verdict and per-requirement robustness exactly as
+``report.json`` lists them.
 """
 
 from __future__ import annotations
@@ -32,9 +37,28 @@ import numpy as np
 from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import LOST, UNDETERMINED, VIABLE, System
 
-__all__ = ["REPORT_JSON", "REPORT_MD", "write_report"]
+__all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
+           "write_report"]
 
-REPORT_JSON, REPORT_MD = "report.json", "report.md"
+REPORT_JSON, REPORT_MD, SCENARIO_SPEC = "report.json", "report.md", "scenarios/spec.stl"
+
+
+def evaluated_spec(spec: Any) -> str:
+    """The text of the spec as evaluation scores it: ``G(requirement)`` over the whole trace, at
+    time 0, each requirement with its weight and the parameters substituted.
+
+    Example:
+        >>> from stl import parse_spec
+        >>> text = evaluated_spec(parse_spec("param m = 2\\nrequire gap: G[0, 1](d >= m) weight 3"))
+        >>> text.splitlines()[-1]
+        'require gap: G(G[0, 1](d >= 2)) weight 3.0'
+    """
+    lines = ["# The spec as the report evaluated it: each requirement over the whole trace (G at",
+             "# time 0, parameters substituted). `stl check scenarios/spec.stl scenarios/FILE.csv`",
+             "# prints the verdict and robustness report.json gives for that scenario."]
+    lines += [f"require {req.name}: G({req.formula}) weight {float(req.weight)!r}"
+              for req in spec.requirements]
+    return "\n".join(lines) + "\n"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -162,6 +186,33 @@ def _training_plot(metrics: Sequence[Mapping[str, Any]], path: Path) -> None:
     _atomic_savefig(fig, path)
 
 
+def satisfaction_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
+    """The compact tables: per (requirement, test set), controllers x environments -> satisfied
+    fraction, as ``(title, header, body)`` (``report.md`` leads with them, the terminal prints
+    them).
+
+    Example:
+        >>> rows = [{"controller": "pid", "environment": "push", "test_set": "all",
+        ...          "requirement": "p", "satisfied_fraction": 0.5}]
+        >>> satisfaction_tables({"evaluation": rows, "certification": {}})
+        [("p: satisfied fraction, test set 'all'", ['controller', 'push'], [['pid', '0.500']])]
+    """
+    rows = report["evaluation"]
+    envs = list(dict.fromkeys(r["environment"] for r in rows))
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    cell = {(r["requirement"], r["test_set"], r["controller"], r["environment"]):
+            r["satisfied_fraction"] for r in rows}
+    counts = report.get("certification") or {}
+    tables = []
+    for req, test_set in dict.fromkeys((r["requirement"], r["test_set"]) for r in rows):
+        n = counts.get(test_set)
+        title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
+        body = [[c] + ["-" if cell.get((req, test_set, c, e)) is None
+                       else f"{cell[req, test_set, c, e]:.3f}" for e in envs] for c in ctrls]
+        tables.append((title, ["controller", *envs], body))
+    return tables
+
+
 def _markdown(report: Mapping[str, Any]) -> str:
     out = [f"# Report: {report['plugin']}", "",
            f"- iterations: {report['iterations']}",
@@ -170,8 +221,16 @@ def _markdown(report: Mapping[str, Any]) -> str:
     out += ["## Certification of the test states", "",
             "| viable | lost | undetermined |", "|---:|---:|---:|",
             f"| {cert['viable']} | {cert['lost']} | {cert['undetermined']} |", ""]
-    out += ["## Evaluation", "",
-            "Robustness of G(requirement) over each whole test trajectory; satisfied means > 0.", "",
+    out += ["## Satisfied fraction", "",
+            "Share of the test states in which G(requirement) holds over the whole trajectory "
+            "(robustness >= 0, as `stl check`), per controller (rows) and environment (columns).", ""]
+    for title, header, body in satisfaction_tables(report):
+        out += [f"**{title}**", "", "| " + " | ".join(header) + " |",
+                "|---|" + "---:|" * (len(header) - 1)]
+        out += ["| " + " | ".join(row) + " |" for row in body] + [""]
+    out += ["## Evaluation (every row)", "",
+            "Robustness of G(requirement) over each whole test trajectory; satisfied means >= 0 "
+            "(as `stl check`).", "",
             "| controller | environment | test set | requirement | satisfied | mean | min |",
             "|---|---|---|---|---:|---:|---:|"]
     for r in report["evaluation"]:
@@ -187,6 +246,9 @@ def _markdown(report: Mapping[str, Any]) -> str:
                        f"| {r['falsified_fraction']:.3f} |")
     if report["scenarios"]:
         out += ["", "## Most violating scenarios (against the attacker)", "",
+                "Robustness: the weighted mean over the requirements. Re-check a trace with "
+                f"`stl check {report.get('scenario_spec') or 'SPEC'} FILE.csv`: the same verdict and "
+                "per-requirement robustness.", "",
                 "| controller | rank | test state | robustness | violated | trace |",
                 "|---|---:|---:|---:|---|---|"]
         for s in report["scenarios"]:
@@ -233,6 +295,8 @@ def write_report(
         run = _run_arrays(system, r.states[i], r.u_a[i], r.u_e[i])
         _atomic_write(run_dir / name, _scenario_csv(system, ev.time, run))
         scenarios.append({**s, "file": name})
+    if scenarios and ev.spec is not None:
+        _atomic_write(run_dir / SCENARIO_SPEC, evaluated_spec(ev.spec))
     plot_files: list[Path] = []
     if plots:
         pdir = run_dir / "plots"
@@ -250,6 +314,7 @@ def write_report(
         "certification": ev.certification,
         "falsification": ev.falsification,
         "scenarios": scenarios,
+        "scenario_spec": SCENARIO_SPEC if scenarios and ev.spec is not None else None,
         "plots": [str(p.relative_to(run_dir)) for p in plot_files],
     }
     report = _json_safe(report)

@@ -40,22 +40,35 @@ def test_files_exist(report_dir):
     for name in ("trajectory.png", "training.png", "scatter_position.png", "scatter_speed.png"):
         assert (report_dir / "plots" / name).stat().st_size > 1000
     assert sorted(p.name for p in (report_dir / "scenarios").iterdir()) == [
-        "defender-1.csv", "defender-2.csv", "pd-1.csv", "pd-2.csv"]
+        "defender-1.csv", "defender-2.csv", "pd-1.csv", "pd-2.csv", "spec.stl"]
     assert not list(report_dir.rglob(".*tmp*"))
 
 
-def test_scenarios_pass_through_stl_check(report_dir, capsys):
-    from stl.cli import main
+@pytest.mark.slow  # one `stl check` process per scenario
+def test_scenarios_recheck_with_stl_check_to_the_reports_verdicts(report_dir):
+    """The real `stl check` CLI, on every scenario of the run, against the report's numbers."""
+    import subprocess
+    import sys
 
     report = json.loads((report_dir / "report.json").read_text())
-    spec = str(report_dir.parent / "toy.stl")
-    from tests.adversarial.toy import DoubleIntegrator
-
-    spec = str(DoubleIntegrator.default_spec)
+    assert report["scenario_spec"] == "scenarios/spec.stl" and report["scenarios"]
+    spec = report_dir / report["scenario_spec"]
     for s in report["scenarios"]:
-        status = main(["check", spec, str(report_dir / s["file"]), "--json"])
-        out = json.loads(capsys.readouterr().out)
-        assert status == (0 if out["satisfied"] else 1)
-        violated = {r["name"] for r in out["requirements"] if not r["satisfied"]}
-        # stl check scores each requirement at t = 0 only: what it flags is a subset of G over time.
-        assert violated <= set(s["violated"])
+        proc = subprocess.run([sys.executable, "-m", "stl", "check", str(spec),
+                               str(report_dir / s["file"]), "--json"],
+                              capture_output=True, text=True, timeout=120)
+        out = json.loads(proc.stdout)
+        assert proc.returncode == (1 if s["violated"] else 0), proc.stderr
+        got = {r["name"]: r for r in out["requirements"]}
+        assert set(got) == set(s["requirements"])
+        for name, rho in s["requirements"].items():
+            assert got[name]["robustness"] == pytest.approx(rho, rel=1e-12, abs=1e-12)
+            assert got[name]["satisfied"] == (name not in s["violated"])
+
+
+def test_report_md_leads_with_the_compact_tables(report_dir):
+    md = (report_dir / "report.md").read_text()
+    compact, full = md.index("## Satisfied fraction"), md.index("## Evaluation (every row)")
+    assert compact < full
+    assert "**position: satisfied fraction, test set 'all'**" in md
+    assert "| controller | attacker | zero | push |" in md
