@@ -27,6 +27,13 @@ attacker that never saw it.
 
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
 noise sequence.
+
+Scenarios (the traces the report saves, ``n_scenarios`` per controller) are ranked so that they
+tell controllers apart: for controller ``c``, first the test states where ``c`` violates the
+spec against the attacker and another controller satisfies it, by the margin of the best other
+controller over ``c`` (largest first: "fails where X succeeds"); then, to fill up, the states
+with ``c``'s lowest combined robustness ("most violating"). Hopeless states, which every
+controller fails, come only after every state that some other controller saves.
 """
 
 from __future__ import annotations
@@ -83,8 +90,10 @@ class Evaluation:
         certification: counts ``{"viable", "lost", "undetermined"}``.
         codes: ``[N]`` certification code of each test state.
         falsification: ``{"controller", "environment", "lost_states", "falsified_fraction"}``.
-        scenarios: the most violating test states against the attacker, per controller:
-            ``{"controller", "rank", "state_index", "robustness", "violated"}``.
+        scenarios: per controller, the test states against the attacker that tell it apart
+            from the other controllers (see :func:`evaluate`): ``{"controller", "rank",
+            "state_index", "robustness", "violated", "requirements", "why", "best_other",
+            "best_other_robustness"}``.
         pairs: ``(controller, environment)`` -> :class:`PairResult`.
         time: ``[H_test + 1]`` seconds.
         initial: ``[N, S]`` float64 test states.
@@ -138,6 +147,46 @@ def _run_pair(system: System, spec: Any, controller: Controller, environment: En
         scores = {k: v[rows] for k, v in scores.items()}
         run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
     return scores, run
+
+
+def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[str], n: int
+                    ) -> list[dict[str, Any]]:
+    """The ``n`` scenarios per controller that tell it apart from the others (see :func:`evaluate`).
+
+    Against the attacker, for controller ``c`` and test state ``i``: ``margin = rho_c(i) -
+    max over the other controllers of rho(i)`` (combined robustness). First the states that ``c``
+    violates and another controller satisfies, most negative margin first ("fails where X
+    succeeds"); then, to fill ``n``, the remaining states by ``c``'s own robustness, lowest
+    first ("most violating": every controller fails there, or there is no other controller).
+    """
+    out = []
+    combined = {c: pairs[c, ATTACKER].combined for c in controllers}
+    for c in controllers:
+        pair, others = pairs[c, ATTACKER], [o for o in controllers if o != c]
+        own = combined[c]
+        if others:
+            stack = np.stack([combined[o] for o in others])
+            best = stack.max(axis=0)
+            best_name = [others[j] for j in stack.argmax(axis=0)]
+            telling = ~satisfied(own) & satisfied(best)
+        else:
+            best, best_name, telling = np.full_like(own, np.nan), [None] * len(own), np.zeros(len(own), bool)
+        first = np.flatnonzero(telling)
+        first = first[np.argsort((own - best)[first], kind="stable")]
+        rest = np.flatnonzero(~telling)
+        rest = rest[np.argsort(own[rest], kind="stable")]
+        for rank, idx in enumerate(np.concatenate([first, rest])[:n]):
+            why = (f"fails where {best_name[idx]} succeeds" if telling[idx] else "most violating")
+            out.append({
+                "controller": c, "rank": rank + 1, "state_index": int(idx),
+                "robustness": float(own[idx]),
+                "violated": [k for k, v in pair.robustness.items() if not satisfied(v[idx])],
+                "requirements": {k: float(v[idx]) for k, v in pair.robustness.items()},
+                "why": why,
+                "best_other": best_name[idx],
+                "best_other_robustness": None if best_name[idx] is None else float(best[idx]),
+            })
+    return out
 
 
 def _float64(module: torch.nn.Module) -> Any:
@@ -228,14 +277,7 @@ def evaluate(
                                       "lost_states": int(lost.sum()),
                                       "falsified_fraction": float(violated[lost].mean())})
 
-    scenarios = []
-    for cname in controllers:
-        pair = pairs[cname, ATTACKER]
-        for rank, idx in enumerate(np.argsort(pair.combined, kind="stable")[: config.n_scenarios]):
-            violated = [k for k, v in pair.robustness.items() if not satisfied(v[idx])]
-            scenarios.append({"controller": cname, "rank": rank + 1, "state_index": int(idx),
-                              "robustness": float(pair.combined[idx]), "violated": violated,
-                              "requirements": {k: float(v[idx]) for k, v in pair.robustness.items()}})
+    scenarios = _rank_scenarios(pairs, list(controllers), config.n_scenarios)
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec)

@@ -11,7 +11,8 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
      "certification": {"viable": int, "lost": int, "undetermined": int},
      "falsification": [{"controller", "environment", "lost_states", "falsified_fraction"}, ...],
      "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
-                    "requirements": {name: robustness}, "file"}, ...],
+                    "requirements": {name: robustness}, "why", "best_other",
+                    "best_other_robustness", "file"}, ...],
      "scenario_spec": "scenarios/spec.stl" (or null without scenarios),
      "plots": [relative paths]}
 
@@ -245,15 +246,22 @@ def _markdown(report: Mapping[str, Any]) -> str:
             out.append(f"| {r['controller']} | {r['environment']} | {r['lost_states']} "
                        f"| {r['falsified_fraction']:.3f} |")
     if report["scenarios"]:
-        out += ["", "## Most violating scenarios (against the attacker)", "",
-                "Robustness: the weighted mean over the requirements. Re-check a trace with "
-                f"`stl check {report.get('scenario_spec') or 'SPEC'} FILE.csv`: the same verdict and "
-                "per-requirement robustness.", "",
-                "| controller | rank | test state | robustness | violated | trace |",
-                "|---|---:|---:|---:|---|---|"]
+        out += ["", "## Scenarios that tell the controllers apart (against the attacker)", "",
+                "Per controller, first the test states it violates while another controller "
+                "satisfies them (largest margin of the best other controller first), then the "
+                "most violating of the rest (states every controller fails). Robustness: the "
+                "weighted mean over the requirements. Re-check a trace with "
+                f"`stl check {report.get('scenario_spec') or 'SPEC'} FILE.csv`: the same verdict "
+                "and per-requirement robustness.", "",
+                "| controller | rank | test state | robustness | violated | why | best other (robustness) "
+                "| trace |",
+                "|---|---:|---:|---:|---|---|---|---|"]
         for s in report["scenarios"]:
+            other = "-" if s.get("best_other") is None else \
+                f"{s['best_other']} ({_fmt(s['best_other_robustness'])})"
             out.append(f"| {s['controller']} | {s['rank']} | {s['state_index']} | "
-                       f"{_fmt(s['robustness'])} | {', '.join(s['violated']) or '-'} | {s['file']} |")
+                       f"{_fmt(s['robustness'])} | {', '.join(s['violated']) or '-'} | "
+                       f"{s.get('why', '')} | {other} | {s['file']} |")
     out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in report["plots"]]
     return "\n".join(out) + "\n"
 

@@ -89,3 +89,21 @@ def test_scenarios_are_the_most_violating(evaluation):
         assert [s["rank"] for s in mine] == [1, 2]
         combined = ev.pairs[ctrl, ATTACKER].combined
         assert mine[0]["robustness"] == pytest.approx(combined.min())
+
+
+def test_scenarios_tell_controllers_apart():
+    from adversarial.evaluation import PairResult, _rank_scenarios
+
+    # state 0: everyone fails (hopeless); 1: a fails, b saves it by 0.5; 2: a fails, b by 0.1;
+    # 3: both satisfy; 4: a fails worst of all but so does b.
+    rho = {"a": np.array([-1.0, -0.2, -0.3, 0.4, -2.0]), "b": np.array([-0.9, 0.3, -0.2 + 0.3, 0.5, -1.5])}
+    pairs = {(c, ATTACKER): PairResult(c, ATTACKER, {"r": v}, v) for c, v in rho.items()}
+    got = _rank_scenarios(pairs, ["a", "b"], 4)
+    a = [s for s in got if s["controller"] == "a"]
+    assert [s["state_index"] for s in a] == [1, 2, 4, 0]
+    assert [s["why"] for s in a] == ["fails where b succeeds"] * 2 + ["most violating"] * 2
+    assert a[0]["best_other"] == "b" and a[0]["best_other_robustness"] == 0.3
+    b = [s for s in got if s["controller"] == "b"]
+    assert [s["state_index"] for s in b] == [4, 0, 2, 1]  # b fails nothing that a saves
+    alone = _rank_scenarios({("a", ATTACKER): pairs["a", ATTACKER]}, ["a"], 2)
+    assert [s["state_index"] for s in alone] == [4, 0] and alone[0]["best_other"] is None
