@@ -4,6 +4,8 @@
 
     stl check FORMULA_OR_SPEC TRACE [-p NAME=VALUE]... [--dt DT] [--time-column NAME]
               [--json] [--output ROBUSTNESS.csv] [--plot PLOT.png [--unit NAME=UNIT]...]
+    stl monitor FORMULA_OR_SPEC [TRACE|-] [--follow] [--json] [--keep-going] ...
+                                                      a live stream, verdicts once decided
     stl print FORMULA_OR_SPEC [-p NAME=VALUE]...      canonical form of each requirement
     stl signals FORMULA_OR_SPEC [-p NAME=VALUE]...    the signals a trace must provide
 
@@ -48,6 +50,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stl import _cli_monitor
 from stl.errors import SpecError, STLError, UnknownNameError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -183,6 +186,17 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="unit of a signal (or of time) for the plot's labels, e.g. d=m")
     check.set_defaults(func=_cmd_check)
 
+    monitor = sub.add_parser(
+        "monitor", help="monitor a live stream of CSV rows, verdicts as soon as decided",
+        description="Check a stream of CSV rows (a pipe, stdin, or --follow on a growing file) "
+        "against each requirement, printing each verdict once it is decided. "
+        "Exit status 0: all satisfied, 1: some violated, 2: bad input.",
+    )
+    add_spec(monitor)
+    _cli_monitor.add_arguments(monitor)
+    add_params(monitor)
+    monitor.set_defaults(func=_cmd_monitor)
+
     show = sub.add_parser("print", help="print the canonical form of a formula or spec")
     add_spec(show)
     add_params(show)
@@ -240,6 +254,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
     else:
         print(_table(loaded, trace, results, color=_use_color(sys.stdout)))
     return 0 if satisfied else 1
+
+
+def _cmd_monitor(args: argparse.Namespace) -> int:
+    loaded = _load(args.spec, _parse_params(args.param))
+    return _cli_monitor.run(
+        args,
+        [(req.name, req.formula) for req in loaded.requirements],
+        lambda formula, names: _check_signals(formula, names, loaded),
+    )
 
 
 def _cmd_print(args: argparse.Namespace) -> int:

@@ -39,7 +39,7 @@ from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
 from stl.spec import check_signals
 
-__all__ = ["Chunk", "Monitor"]
+__all__ = ["Chunk", "Monitor", "Prepared"]
 
 _INF = math.inf
 _TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
@@ -86,6 +86,18 @@ class Chunk:
 
     def __repr__(self) -> str:
         return f"Chunk({self.pairs()!r})"
+
+
+class Prepared:
+    """A block checked by :meth:`Monitor.prepare`, to be fed with :meth:`Monitor.commit`."""
+
+    __slots__ = ("count", "monitor", "times", "values")
+
+    def __init__(self, monitor: Monitor, count: int, times: list[float], values: list[Any]) -> None:
+        self.monitor = monitor
+        self.count = count
+        self.times = times
+        self.values = values
 
 
 class Monitor:
@@ -173,17 +185,33 @@ class Monitor:
                 boundary already decided (see ``docs/online.md``); or the stream is finished.
                 A block refused for bad input changes nothing: the stream can go on.
         """
+        return self.commit(self.prepare(time, signals))
+
+    def prepare(self, time: Any, signals: Mapping[str, Any]) -> Prepared:
+        """The checks and pointwise work of :meth:`update`, without changing the monitor.
+
+        ``update(time, signals)`` is ``commit(prepare(time, signals))``; a caller that feeds the
+        same rows to several monitors prepares all of them first, so that a row refused by one
+        (a NaN robustness) is refused by all. Raises as :meth:`update`.
+        """
         if self._finished:
             raise TraceError("the monitor is finished: build a new Monitor for a new stream")
         times, columns = self._read(time, signals)
         n = len(times)
-        if not n:
+        # One sample is a column of floats, which the column functions treat as constants.
+        values = [leaf.column(columns, n) for leaf in self._leaves] if n else []
+        return Prepared(self, self._clock.count, times, values)
+
+    def commit(self, prepared: Prepared) -> Chunk:
+        """Feed a block checked by :meth:`prepare` (on this monitor, with nothing fed since)."""
+        if prepared.monitor is not self or prepared.count != self._clock.count or self._finished:
+            raise STLError("commit() takes the result of this monitor's last prepare()")
+        times = prepared.times
+        if not times:
             return Chunk([], [])
-        # Everything that can reject the block runs before any state changes. One sample is a
-        # column of floats, which the column functions treat as constants: no lists at all.
-        values = [leaf.column(columns, n) for leaf in self._leaves]
+        n = len(times)
         self._clock.append(times)
-        for leaf, out in zip(self._leaves, values):
+        for leaf, out in zip(self._leaves, prepared.values):
             leaf.feed(out, n)
         return self._advance(False)
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from stl.errors import TraceError
 
-__all__ = ["Trace", "read_csv", "trace_from_arrays"]
+__all__ = ["Trace", "parse_csv_header", "parse_csv_row", "read_csv", "trace_from_arrays"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,33 +277,69 @@ def _parse_body_slow(
     rows: list[list[float]] = []
     lines: list[int] = []
     for lineno, raw in enumerate(body.split(b"\n"), start=first_line):
-        if not raw.strip():
-            continue
-        fields = raw.split(b",")
-        if len(fields) != ncols:
-            raise TraceError(
-                f"expected {ncols} fields, got {len(fields)}", source=source, line=lineno
-            )
-        row = []
-        for col, field in enumerate(fields, start=1):
-            text = field.decode("utf-8", errors="replace").strip()
-            where = {"source": source, "line": lineno, "column": col}
-            if not text:
-                raise TraceError(f"column {names[col - 1]!r}: empty value", **where)
-            try:
-                if "_" in text:
-                    raise ValueError(text)
-                value = float(text)
-            except ValueError:
-                raise TraceError(f"column {names[col - 1]!r}: {text!r} is not a number", **where) from None
-            if not math.isfinite(value):
-                raise TraceError(
-                    f"column {names[col - 1]!r}: {text!r} is not a finite number", **where
-                )
-            row.append(value)
-        rows.append(row)
-        lines.append(lineno)
+        row = parse_csv_row(raw, names, lineno, source)
+        if row is not None:
+            rows.append(row)
+            lines.append(lineno)
     return np.array(rows, dtype=np.float64).reshape(len(rows), ncols), np.array(lines)
+
+
+def parse_csv_header(header: bytes, line: int, source: str) -> list[str]:
+    """The column names of a CSV header row (for readers of a stream, row by row).
+
+    Raises:
+        TraceError: a row of numbers, an empty or a duplicate name (with its line and column).
+
+    Example:
+        >>> parse_csv_header(b"time, x,'y'", 1, "<stdin>")
+        ['time', 'x', 'y']
+    """
+    if header.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte-order mark, as spreadsheets write it
+        header = header[3:]
+    return _parse_header(header.rstrip(b"\r\n"), line, source)
+
+
+def parse_csv_row(raw: bytes, names: list[str], lineno: int, source: str) -> list[float] | None:
+    """One data row of a CSV file: a finite number per column, or ``None`` for a blank line.
+
+    Raises:
+        TraceError: the wrong number of fields, an empty value, a value that is not a finite
+            number; ``err.line`` is ``lineno``, ``err.column`` the 1-based column.
+
+    Example:
+        >>> parse_csv_row(b"0.5, 2\\n", ["time", "x"], 2, "<stdin>")
+        [0.5, 2.0]
+        >>> parse_csv_row(b"1,oops", ["time", "x"], 3, "<stdin>")
+        Traceback (most recent call last):
+        ...
+        stl.errors.TraceError: <stdin>:3:2: column 'x': 'oops' is not a number
+    """
+    if not raw.strip():
+        return None
+    ncols = len(names)
+    fields = raw.rstrip(b"\r\n").split(b",")
+    if len(fields) != ncols:
+        raise TraceError(
+            f"expected {ncols} fields, got {len(fields)}", source=source, line=lineno
+        )
+    row = []
+    for col, field in enumerate(fields, start=1):
+        text = field.decode("utf-8", errors="replace").strip()
+        where = {"source": source, "line": lineno, "column": col}
+        if not text:
+            raise TraceError(f"column {names[col - 1]!r}: empty value", **where)
+        try:
+            if "_" in text:
+                raise ValueError(text)
+            value = float(text)
+        except ValueError:
+            raise TraceError(f"column {names[col - 1]!r}: {text!r} is not a number", **where) from None
+        if not math.isfinite(value):
+            raise TraceError(
+                f"column {names[col - 1]!r}: {text!r} is not a finite number", **where
+            )
+        row.append(value)
+    return row
 
 
 def _make_trace(
