@@ -123,8 +123,13 @@ class Defender(nn.Module):
     ) -> None:
         super().__init__()
         self.system = system
+        copies = int(getattr(system, "defender_copies", 1))
+        n_obs, n_act = len(system.defender_obs), system.defender_action.dim
+        if copies < 1 or n_obs % copies or n_act % copies:
+            raise ValueError(f"{type(system).__name__}: defender_copies = {copies} must divide "
+                             f"the {n_obs} observations and the {n_act} actions")
         self.net = PopulationMLP(
-            1, len(system.defender_obs), hidden, system.defender_action.dim,
+            1, n_obs // copies, hidden, n_act // copies,
             generator=_cpu_generator(generator), dtype=dtype,
         )
 
@@ -132,7 +137,10 @@ class Defender(nn.Module):
         """``u_a [B, A]``, squashed into ``system.action_bounds(state, "defender")`` (the declared
         box when ``state`` is ``None``)."""
         x = self.system.normalise_defender_obs(obs).to(self.net.weights[0].dtype)
-        return _squash(self.system, "defender", self.net(x.unsqueeze(0))[0], state)
+        in_dim = self.net.weights[0].shape[1]
+        # Every agent's block is one row of the shared network: [B, K * in] -> [1, B * K, in].
+        out = self.net(x.reshape(1, -1, in_dim))[0].reshape(obs.shape[0], -1)
+        return _squash(self.system, "defender", out, state)
 
 
 class AttackerPopulation(nn.Module):
