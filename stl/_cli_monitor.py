@@ -32,6 +32,7 @@ import time as _time
 from collections.abc import Callable, Iterator, Sequence
 from typing import IO, Any
 
+from stl._output import short as _num
 from stl.errors import TraceError
 from stl.online import Monitor
 from stl.syntax import Formula
@@ -295,14 +296,6 @@ class _Feed:
 # ---------------------------------------------------------------------------------------------
 # Reporting
 # ---------------------------------------------------------------------------------------------
-
-
-def _num(value: float) -> str:
-    if math.isnan(value):
-        return "nan"
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return f"{value:.6g}"
 
 
 def _json_number(value: float | None) -> float | str | None:

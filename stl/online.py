@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._names import check_signals
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
-from stl.spec import check_signals
 
 __all__ = ["Chunk", "Monitor", "Prepared"]
 
