@@ -1,11 +1,20 @@
 # Quick start:  make demo   (train a short run on the default plugin, write its report and plots)
 #               make test   (install the test extras and run the whole suite)
+#               make test-torch-latest   (the suite on the newest torch the registry serves)
 PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
 TORCH   ?= torch==2.13.0
+LATEST  ?= .venv-torch-latest
 
-.PHONY: demo test bench lint clean venv
+.PHONY: demo test test-torch-latest bench lint clean venv
+
+# stlrom builds from source and needs flex, bison, cmake and a C++ compiler.
+define build_tools
+	@for tool in flex bison cmake g++; do command -v $$tool >/dev/null || missing=1; done; \
+	if [ -n "$$missing" ]; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq flex bison cmake g++ >/dev/null; fi
+endef
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -17,11 +26,8 @@ $(VENV)/.installed-run: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[train]"
 	touch $@
 
-# stlrom builds from source and needs flex, bison, cmake and a C++ compiler.
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	@for tool in flex bison cmake g++; do command -v $$tool >/dev/null || missing=1; done; \
-	if [ -n "$$missing" ]; then \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq flex bison cmake g++ >/dev/null; fi
+	$(build_tools)
 	$(BIN)/pip install -q $(TORCH)
 	$(BIN)/pip install -q -e ".[test]" ruff
 	touch $@ $(VENV)/.installed-run
@@ -33,6 +39,17 @@ demo: $(VENV)/.installed-run
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q
 
+# A separate venv with the newest torch pip resolves (a multi-GB CUDA build on Linux; CI keeps the
+# pinned one). The wheel test is left out: it installs the pinned torch, it tests packaging.
+test-torch-latest: pyproject.toml
+	$(build_tools)
+	$(PY) -m venv $(LATEST)
+	$(LATEST)/bin/pip install -q --upgrade pip
+	$(LATEST)/bin/pip install -q --upgrade torch
+	$(LATEST)/bin/pip install -q -e ".[test]"
+	$(LATEST)/bin/python -c "import torch; print('torch', torch.__version__)"
+	$(LATEST)/bin/python -m pytest -q --deselect tests/test_wheel.py
+
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/stl_monitors.py
 	$(BIN)/python benchmarks/stl_torch.py
@@ -42,4 +59,4 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) $(LATEST) runs build *.egg-info

@@ -42,7 +42,7 @@ from stl.spec import load_spec  # noqa: E402
 def _plugin(name: str | None):
     if name in (None, "platoon"):
         try:
-            from plugins.platoon import Platoon
+            from stl_adversarial_plugins.platoon import Platoon
 
             return Platoon
         except ImportError:

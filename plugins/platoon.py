@@ -2,7 +2,7 @@
 
 The leader (the attacker) and the follower (the defender) each command an acceleration; the
 follower must keep the gap ``d = x_l - x_f`` within ``[2, 10]`` m (``specs/platoon.stl``). Car
-physics: :mod:`plugins._vehicle` (rolling friction ``nu g``, speeds clamped to ``[0, 37]`` m/s,
+physics: :mod:`stl_adversarial_plugins._vehicle` (rolling friction ``nu g``, speeds clamped to ``[0, 37]`` m/s,
 trapezoidal position update). Full documentation, with the certification proof: ``docs/platoon.md``.
 
 State ``[B, 4]``:
@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -71,6 +70,7 @@ from adversarial.system import (
     System,
 )
 
+from . import spec_file
 from ._vehicle import (
     CarModel,
     follower_can_keep_gap,
@@ -83,8 +83,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["LEADERS", "LagFollower", "Platoon", "PlatoonParams", "leader_profiles"]
 
-#: The spec shipped with the plugin (found from the source tree, so editable installs work).
-SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon.stl"
+#: The spec shipped with the plugin: specs/platoon.stl, package data once installed.
+SPEC_PATH = spec_file("platoon.stl")
 
 GAP_MIN, GAP_MAX = 2.0, 10.0
 # Slack of the certificates [m]: a state is LOST only if every follower leaves the band by more
@@ -112,7 +112,7 @@ class PlatoonParams:
     v_max: float = field(default=37.0, metadata={"doc": "top speed of both cars", "unit": "m/s"})
     clamp_leak: float = field(default=1.0, metadata={
         "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
-               "see plugins._vehicle.leaky_clamp)"})
+               "see stl_adversarial_plugins._vehicle.leaky_clamp)"})
 
     def __post_init__(self) -> None:
         checks = (("nu", 0 <= self.nu < 1, "in [0, 1)"), ("g", 0 < self.g < 1e3, "in (0, 1000)"),

@@ -9,8 +9,13 @@ import torch
 from adversarial.errors import ConfigError
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller
-from plugins._vehicle import CarModel, follower_can_keep_gap, leaky_clamp, run_accelerations
-from plugins.platoon import LEADERS, SPEC_PATH, Platoon
+from stl_adversarial_plugins._vehicle import (
+    CarModel,
+    follower_can_keep_gap,
+    leaky_clamp,
+    run_accelerations,
+)
+from stl_adversarial_plugins.platoon import LEADERS, SPEC_PATH, Platoon
 
 F64 = torch.float64
 
