@@ -4,7 +4,7 @@ Car 0 is the leader, driven by the attacker; car ``i`` (``1 <= i < n``) follows 
 and is driven by a copy of the *same* defender network, on its own observation (the speed of
 the car in front, its own speed, its gap). The default spec (``specs/platoon-n.stl``) keeps every
 gap ``d_i = x_{i-1} - x_i`` within ``[2, 10]`` m. Cars are those of the two-car platoon
-(:mod:`plugins._vehicle`); the pair-wise certification reuses :class:`plugins.platoon.Platoon`.
+(:mod:`stl_adversarial_plugins._vehicle`); the pair-wise certification reuses :class:`stl_adversarial_plugins.platoon.Platoon`.
 Full documentation: ``docs/platoon-n.md``.
 
 State ``[B, 2n]``, the cars in order, leader first:
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -57,6 +56,7 @@ from adversarial.system import (
     System,
 )
 
+from . import spec_file
 from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams, leader_profiles
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -65,7 +65,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["MAX_CARS", "MIN_CARS", "PerFollower", "PlatoonN", "PlatoonNParams",
            "string_stability"]
 
-SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon-n.stl"
+SPEC_PATH = spec_file("platoon-n.stl")
 MIN_CARS, MAX_CARS = 2, 50
 _OBS_PER_CAR = ("v_front", "v_self", "gap")
 
@@ -94,7 +94,7 @@ def _declarations(n: int) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class PlatoonNParams(PlatoonParams):
-    """The two-car platoon's car constants (:class:`plugins.platoon.PlatoonParams`) and the
+    """The two-car platoon's car constants (:class:`stl_adversarial_plugins.platoon.PlatoonParams`) and the
     number of cars.
 
     ``advtrain --plugin platoon-n --system cars=8``, ``[system] cars = 8`` in a TOML config, or
@@ -162,7 +162,7 @@ class PlatoonN(System):
 
     @property
     def car(self):
-        """Every car's limits and friction (:class:`plugins._vehicle.CarModel`)."""
+        """Every car's limits and friction (:class:`stl_adversarial_plugins._vehicle.CarModel`)."""
         return self._pair.car
 
     # --- dynamics -------------------------------------------------------------------------
@@ -248,7 +248,7 @@ class PlatoonN(System):
         return {name: PerFollower(c, self.cars) for name, c in self._pair.baselines().items()}
 
     def scripted_environments(self) -> dict[str, Environment]:
-        """The two-car platoon's scripted leaders (:func:`plugins.platoon.leader_profiles`),
+        """The two-car platoon's scripted leaders (:func:`stl_adversarial_plugins.platoon.leader_profiles`),
         driving car 0; they ignore the followers."""
         return {name: Scripted(self, "attacker", {"a0": profile})
                 for name, profile in leader_profiles(self.car).items()}

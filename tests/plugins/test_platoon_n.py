@@ -13,8 +13,8 @@ from adversarial.pid import PID
 from adversarial.policies import Defender
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE
-from plugins.platoon import Platoon
-from plugins.platoon_n import PerFollower, PlatoonN, string_stability
+from stl_adversarial_plugins.platoon import Platoon
+from stl_adversarial_plugins.platoon_n import PerFollower, PlatoonN, string_stability
 
 F64 = torch.float64
 
