@@ -38,14 +38,9 @@ PAPER_ITERATIONS = {"cartpole": 500, "platoon-energy": 1000}
 
 
 def builtin_plugins() -> list[str]:
-    """Entry points of this distribution whose module is in this repository's plugins package."""
-    names = []
-    for ep in metadata.entry_points(group="adversarial.plugins"):
-        module = ep.value.split(":")[0]
-        top = module.split(".")[0]
-        if (ROOT / top).is_dir() and (ROOT / top / "__init__.py").is_file():
-            names.append(ep.name)
-    return sorted(set(names))
+    """The plugins this distribution declares (its own ``adversarial.plugins`` entry points)."""
+    eps = metadata.distribution("stl-adversarial").entry_points
+    return sorted({ep.name for ep in eps if ep.group == "adversarial.plugins"})
 
 
 def advsweep() -> str:
