@@ -24,24 +24,34 @@ goes to ``--out`` (default ``RUN_DIR/eval-KEY=VALUE...``).
 
 Exit status: 0 done; 1 training diverged (non-finite objective, gradient or network output: the
 last good checkpoint is kept); 2 bad input (unknown plugin, a plugin that fails its check or
-produces NaN/inf during the run, bad spec or signal names, bad
-``--set`` / ``--system``, missing files), one line on stderr; 130 interrupted by Ctrl-C (a
-checkpoint was saved: continue with ``--resume``).
+produces NaN/inf during the run, bad spec or signal names, bad ``--set`` / ``--system``, missing
+files, a damaged or edited run directory, a write that failed: disk full, read-only), one line on
+stderr; 3 an unexpected internal error, one line (the traceback with ``--debug`` or
+``STL_ADVERSARIAL_DEBUG=1``); 130 interrupted by Ctrl-C (a checkpoint was saved: continue with
+``--resume``; a second Ctrl-C stops at once, the last complete checkpoint standing).
+
+A run records the sha256 of its ``spec.stl``; ``--resume`` and ``adveval`` refuse a run whose
+spec was edited since. ``advtrain --resume RUN_DIR --new-run NEW_DIR`` continues the checkpoint
+as a new run with the edited spec (``config.json`` records its ``parent``).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stl._output import atomic_write
 from stl.errors import STLError
 
 __all__ = ["eval_main", "train_main"]
@@ -60,6 +70,9 @@ def _train_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", help="sampling period (default: the plugin's dt)")
     p.add_argument("--out", help="run directory (default runs/<plugin>-<timestamp>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR exactly")
+    p.add_argument("--new-run", metavar="NEW_DIR",
+                   help="with --resume: continue RUN_DIR's checkpoint as a new run in NEW_DIR, with "
+                        "RUN_DIR's current spec.stl (when it was edited)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a training hyperparameter (repeatable)")
     p.add_argument("--system", action="append", default=[], metavar="KEY=VALUE",
@@ -73,7 +86,36 @@ def _train_parser() -> argparse.ArgumentParser:
                    help="run the conformance check on plugin NAME (with --system, --dt) and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-eval", action="store_true", help="train only; evaluate later with adveval")
+    p.add_argument("--debug", action="store_true",
+                   help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     return p
+
+
+DEBUG_ENV = "STL_ADVERSARIAL_DEBUG"
+
+
+def _guarded(prog: str, run: Any, *, inputs: Sequence[str], debug: bool) -> int:
+    """``run()``'s status; an unexpected exception is one line and exit status 3.
+
+    The traceback is printed only with ``--debug`` or ``STL_ADVERSARIAL_DEBUG=1``; a crash must
+    never exit 1, the status of a diverged training.
+    """
+    try:
+        return int(run())
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the point: nothing escapes as a traceback
+        where = ", ".join(i for i in inputs if i)
+        detail = " ".join(str(exc).split())[:200]
+        line = (f"{prog}: internal error{f' on {where}' if where else ''}: {type(exc).__name__}"
+                f"{f': {detail}' if detail else ''}")
+        if debug or os.environ.get(DEBUG_ENV, "").strip() not in ("", "0"):
+            print(line, file=sys.stderr)
+            traceback.print_exc(file=sys.stderr)
+        else:
+            print(f"{line} (a bug: --debug or {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
+        return 3
 
 
 def _fail(prog: str, err: BaseException) -> int:
@@ -109,10 +151,33 @@ def _versions() -> dict[str, str]:
             "numpy": numpy.__version__, "stl-adversarial": own}
 
 
+def _write_text(path: Path, text: str) -> None:
+    # Atomic (a temporary file renamed over the old one, removed on failure): a reader never
+    # sees half a record.
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+
+
 def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    _write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# Every name advtrain writes in a run directory: none may be a symbolic link (whose target,
+# anywhere on the machine, would be replaced).
+_RUN_NAMES = (CONFIG_JSON, SPEC_FILE, "checkpoint.pt", "metrics.jsonl", "report.json", "report.md",
+              "plots", "scenarios", "evaluation.json")
+
+
+def _refuse_links(run_dir: Path) -> None:
+    from adversarial.errors import TrainingError
+
+    for name in _RUN_NAMES:
+        if (run_dir / name).is_symlink():
+            raise TrainingError(f"{run_dir / name} is a symbolic link; advtrain writes only "
+                                "regular files in a run directory: remove it or choose another --out")
 
 
 def _set_threads(threads: int | None) -> None:
@@ -247,12 +312,10 @@ def _check_device(device: str) -> None:
 def _evaluate_and_report(trainer: Any, run_dir: Path, out_dir: Path | None = None) -> dict[str, Any]:
     from adversarial.evaluation import evaluate
     from adversarial.report import write_report
-    from adversarial.training import METRICS
+    from adversarial.training import METRICS, read_metrics
 
     ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, trainer.config)
-    metrics_path = run_dir / METRICS
-    metrics = [json.loads(ln) for ln in metrics_path.read_text().splitlines() if ln.strip()] \
-        if metrics_path.exists() else []
+    metrics = read_metrics(run_dir / METRICS)
     return write_report(out_dir or run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
                         iterations=trainer.iteration, metrics=metrics)
 
@@ -311,6 +374,7 @@ def _open_run(run_dir: Path, device: str | None = None, iterations: int | None =
         _check_same_interfaces(trained, system)
     cfg = resolve_config(recorded=recorded, iterations=iterations, device=device)
     _check_device(cfg.device)
+    _check_spec_unchanged(run_dir, saved)
     spec = _load_spec(run_dir / SPEC_FILE, system)
     trainer = Trainer(system, spec, cfg, run_dir)
     trainer.load_checkpoint(run_dir / CHECKPOINT)
@@ -318,6 +382,61 @@ def _open_run(run_dir: Path, device: str | None = None, iterations: int | None =
         raise TrainingError(f"--iterations {iterations} is below the {trainer.iteration} iterations "
                             f"already done in {run_dir}; give at least {trainer.iteration}")
     return trainer, saved
+
+
+def _check_spec_unchanged(run_dir: Path, saved: dict[str, Any]) -> None:
+    """The run's spec.stl is the one it was trained on (its recorded sha256), or an error."""
+    from adversarial.errors import TrainingError
+
+    recorded = saved.get("spec_sha256")
+    path = run_dir / SPEC_FILE
+    if recorded is None or not path.is_file():  # older runs recorded no hash; load_spec reports
+        return
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrainingError(f"cannot read {path}: {exc}") from None
+    if _sha256(text) != recorded:
+        raise TrainingError(
+            f"{path} was edited after the run recorded it (sha256 {_sha256(text)[:12]}, recorded "
+            f"{str(recorded)[:12]}): the run record must stay true; restore it, or continue from "
+            f"this checkpoint with the edited spec as a new run: advtrain --resume {run_dir} "
+            "--new-run NEW_DIR")
+
+
+def _fork_run(run_dir: Path, new_dir: Path, argv: Sequence[str]) -> None:
+    """Start ``new_dir`` from ``run_dir``'s checkpoint with ``run_dir``'s current spec.stl.
+
+    The new run records where it came from (``parent``: run, iteration, the spec hash the parent
+    recorded); ``run_dir`` itself is not touched.
+    """
+    from adversarial.errors import TrainingError
+    from adversarial.training import CHECKPOINT, METRICS, read_metrics
+
+    saved = _read_record(run_dir)
+    if new_dir.exists() and any(new_dir.iterdir()):
+        raise TrainingError(f"--new-run {new_dir}: the directory exists and is not empty")
+    if not (run_dir / CHECKPOINT).is_file():
+        raise TrainingError(f"{run_dir} has no {CHECKPOINT} to start a new run from")
+    try:
+        spec_text = (run_dir / SPEC_FILE).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrainingError(f"cannot read {run_dir / SPEC_FILE}: {exc}") from None
+    import torch
+
+    ckpt = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=True)
+    iteration = int(ckpt.get("iteration", 0)) if isinstance(ckpt, dict) else 0
+    new_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write(new_dir / CHECKPOINT, lambda tmp: shutil.copyfile(run_dir / CHECKPOINT, tmp))
+    records = [r for r in read_metrics(run_dir / METRICS) if r["iteration"] <= iteration]
+    _write_text(new_dir / METRICS, "".join(json.dumps(r) + "\n" for r in records))
+    _write_text(new_dir / SPEC_FILE, spec_text)
+    _write_json(new_dir / CONFIG_JSON, {
+        **saved, "spec_sha256": _sha256(spec_text), "command": ["advtrain", *argv],
+        "created": time.strftime("%Y%m%d-%H%M%S"),
+        "parent": {"run": str(run_dir), "iteration": iteration,
+                   "spec_sha256": saved.get("spec_sha256")},
+    })
 
 
 def _check_same_interfaces(trained: Any, changed: Any) -> None:
@@ -356,12 +475,14 @@ def _new_run(args: argparse.Namespace, argv: Sequence[str]) -> tuple[Any, Path]:
     run_dir = Path(args.out) if args.out else Path("runs") / f"{args.plugin}-{stamp}"
     if (run_dir / CHECKPOINT).exists():
         raise TrainingError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+    _refuse_links(run_dir)
     trainer = Trainer(system, spec, cfg, run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / SPEC_FILE).write_text(spec.text)
+    _write_text(run_dir / SPEC_FILE, spec.text)
     _write_json(run_dir / CONFIG_JSON, {
         "plugin": args.plugin, "config": cfg.to_dict(), "system": _system_record(system),
-        "seed": cfg.seed, "spec": str(spec_path), "versions": _versions(),
+        "seed": cfg.seed, "spec": str(spec_path), "spec_sha256": _sha256(spec.text),
+        "versions": _versions(),
         "command": ["advtrain", *argv], "git_commit": _git_commit(), "created": stamp,
     })
     return trainer, run_dir
@@ -397,10 +518,34 @@ def _list_params(args: argparse.Namespace) -> int:
 
 def train_main(argv: Sequence[str] | None = None) -> int:
     """``advtrain``: train, evaluate, write the run directory; returns the exit status."""
-    from adversarial.errors import TrainingError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _train_parser().parse_args(argv)
+    inputs = [args.resume or args.plugin or args.check_plugin or "", args.spec or "",
+              args.config or ""]
+    return _guarded("advtrain", lambda: _train(args, argv), inputs=inputs, debug=args.debug)
+
+
+def _write_failed(prog: str, err: OSError, trainer: Any) -> int:
+    """A write failed mid-run (disk full, read-only): one line, the checkpoint kept, exit 2."""
+    where = f" {err.filename}" if err.filename else ""
+    kept = (f"the last checkpoint (iteration {_checkpoint_iteration(trainer.last_checkpoint)}) "
+            f"is intact" if trainer.last_checkpoint is not None else "no checkpoint was written")
+    print(f"{prog}: error: cannot write{where}: {err.strerror or err}; {kept}", file=sys.stderr)
+    return 2
+
+
+def _checkpoint_iteration(path: Path) -> Any:
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)["iteration"]
+    except Exception:  # the message is about the write that failed; this is a detail
+        return "?"
+
+
+def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from adversarial.errors import TrainingError
+
     try:
         if args.list_plugins:
             return _list_plugins()
@@ -408,12 +553,17 @@ def train_main(argv: Sequence[str] | None = None) -> int:
             return _check_plugin(args)
         if args.list_params:
             return _list_params(args)
+        if args.new_run and not args.resume:
+            raise TrainingError("--new-run NEW_DIR starts from a checkpoint: give --resume RUN_DIR")
         if args.resume:
             ignored = [f for f in ("plugin", "spec", "seed", "out", "config", "dt") if getattr(args, f)]
             if ignored or args.set or args.system:
                 raise TrainingError("--resume continues a run with its saved settings; only "
                                     "--iterations and --device may change")
             run_dir = Path(args.resume)
+            if args.new_run:
+                _fork_run(run_dir, Path(args.new_run), argv)
+                run_dir = Path(args.new_run)
             trainer, _ = _open_run(run_dir, args.device, args.iterations)
         else:
             trainer, run_dir = _new_run(args, argv)
@@ -427,6 +577,14 @@ def train_main(argv: Sequence[str] | None = None) -> int:
         return 1
     except STLError as err:  # the plugin produced NaN/inf (NonFiniteError): its fault, exit 2
         return _fail("advtrain", err)
+    except OSError as err:
+        return _write_failed("advtrain", err, trainer)
+    except KeyboardInterrupt:  # a second Ctrl-C: checkpoints are atomic, the last one stands
+        kept = (f"the last checkpoint is {trainer.last_checkpoint}" if trainer.last_checkpoint
+                else "no checkpoint was written")
+        print(f"advtrain: interrupted; {kept}; continue with advtrain --resume {run_dir}",
+              file=sys.stderr)
+        return 130
     if result.interrupted:
         print(f"interrupted at iteration {result.iterations}; checkpoint saved; continue with "
               f"advtrain --resume {run_dir}", file=sys.stderr)
@@ -441,6 +599,8 @@ def train_main(argv: Sequence[str] | None = None) -> int:
         return 1
     except STLError as err:
         return _fail("advtrain", err)
+    except OSError as err:
+        return _write_failed("advtrain", err, trainer)
     except KeyboardInterrupt:
         print(f"interrupted during evaluation; the checkpoint is saved: adveval {run_dir}",
               file=sys.stderr)
@@ -459,9 +619,22 @@ def eval_main(argv: Sequence[str] | None = None) -> int:
                    help="evaluate on a changed system (parameters the plugin allows; repeatable)")
     p.add_argument("--out", help="report directory (default: RUN_DIR; with --system: "
                                  "RUN_DIR/eval-KEY=VALUE...)")
-    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    p.add_argument("--debug", action="store_true",
+                   help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = p.parse_args(argv)
+    return _guarded("adveval", lambda: _evaluate(args, argv), inputs=[args.run_dir],
+                    debug=args.debug)
+
+
+def _evaluate(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from adversarial.errors import TrainingError
+
     run_dir = Path(args.run_dir)
+    trainer, evaluating = None, False
     try:
+        if not (args.out or args.system):
+            _refuse_links(run_dir)
         trainer, _ = _open_run(run_dir, args.device, system_changes=args.system)
         out_dir = Path(args.out) if args.out else None
         if args.system and out_dir is None:
@@ -471,12 +644,24 @@ def eval_main(argv: Sequence[str] | None = None) -> int:
             _write_json(out_dir / "evaluation.json", {
                 "run": str(run_dir), "system": _system_record(trainer.system),
                 "changes": list(args.system), "versions": _versions(),
-                "command": ["adveval", *(sys.argv[1:] if argv is None else argv)],
+                "command": ["adveval", *argv],
             })
         _set_threads(trainer.config.threads)
+        evaluating = True
         report = _evaluate_and_report(trainer, run_dir, out_dir)
-    except (STLError, OSError) as err:
+    except TrainingError as err:
+        if evaluating:  # the attacker's adaptation diverged
+            print(f"adveval: error: {err}", file=sys.stderr)
+            return 1
         return _fail("adveval", err)
+    except STLError as err:
+        return _fail("adveval", err)
+    except OSError as err:
+        return _write_failed("adveval", err, trainer) if evaluating else _fail("adveval", err)
+    except KeyboardInterrupt:
+        print("adveval: interrupted; the run directory is unchanged but for complete files",
+              file=sys.stderr)
+        return 130
     _print_table(report)
     print(f"report: {(out_dir or run_dir) / 'report.md'}")
     return 0

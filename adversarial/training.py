@@ -27,8 +27,8 @@ Example:
 
 from __future__ import annotations
 
+import io
 import json
-import os
 import random
 import signal
 import sys
@@ -48,8 +48,9 @@ from adversarial.errors import TrainingError
 from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
 from adversarial.system import Environment, System
+from stl._output import atomic_write
 
-__all__ = ["CHECKPOINT", "METRICS", "Callback", "Checkpoints", "MetricsLog", "Progress",
+__all__ = ["CHECKPOINT", "METRICS", "Callback", "read_metrics", "Checkpoints", "MetricsLog", "Progress",
            "TrainResult", "Trainer"]
 
 CHECKPOINT = "checkpoint.pt"
@@ -79,9 +80,39 @@ def _dtype(name: str) -> torch.dtype:
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    # Serialised in memory first: torch's file writer reports a failed write (a full disk,
+    # `ulimit -f`) as a RuntimeError; Python's raises the OSError that names it. The temporary
+    # file is removed on any failure (a second Ctrl-C too): the previous checkpoint survives.
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write(path, lambda tmp: Path(tmp).write_bytes(buffer.getbuffer()), what="checkpoint")
+
+
+def read_metrics(path: str | Path) -> list[dict[str, Any]]:
+    """The records of a ``metrics.jsonl`` (``[]`` if it does not exist).
+
+    A line that is not a JSON record with an ``iteration`` is dropped: a kill during a write
+    leaves a truncated last line, and the checkpoint, not this log, is the truth.
+
+    Example:
+        >>> import tempfile
+        >>> log = Path(tempfile.mkdtemp()) / "metrics.jsonl"
+        >>> _ = log.write_text('{"iteration": 1}\\n{"iterat')
+        >>> read_metrics(log)
+        [{'iteration': 1}]
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text(errors="replace").splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(record, dict) and isinstance(record.get("iteration"), int):
+            records.append(record)
+    return records
 
 
 def _numpy_state() -> dict[str, Any]:
@@ -385,7 +416,15 @@ class Trainer:
             raise TrainingError(f"no checkpoint at {path}") from None
         except Exception as exc:  # unpickling errors come in many types
             raise TrainingError(f"cannot read checkpoint {path}: {type(exc).__name__}: {exc}") from None
-        self.load_state_dict(state)
+        try:
+            self.load_state_dict(state)
+        except TrainingError:
+            raise
+        except (AttributeError, IndexError, KeyError, RuntimeError, TypeError, ValueError) as exc:
+            # A valid torch file of another structure, or networks of other sizes (an edited
+            # config.json): say so in one line.
+            detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise TrainingError(f"checkpoint {path} does not fit this run ({detail[:300]})") from None
         self.last_checkpoint = path
 
 
@@ -432,11 +471,9 @@ class MetricsLog(Callback):
     def on_train_start(self, trainer: Trainer, end: int) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.path.exists():
-            keep = [ln for ln in self.path.read_text().splitlines()
-                    if ln.strip() and json.loads(ln)["iteration"] <= trainer.iteration]
-            tmp = self.path.with_name(f".{self.path.name}.tmp")
-            tmp.write_text("".join(ln + "\n" for ln in keep))
-            os.replace(tmp, self.path)
+            keep = [r for r in read_metrics(self.path) if r["iteration"] <= trainer.iteration]
+            text = "".join(json.dumps(r) + "\n" for r in keep)
+            atomic_write(self.path, lambda tmp: Path(tmp).write_text(text), what="metrics")
         self.file = self.path.open("a")
 
     def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
