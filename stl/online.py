@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_scalar
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
 from stl.spec import check_signals
@@ -112,6 +113,7 @@ class Monitor:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
         _refuse_unbounded(formula)
+        _refuse_steps(formula)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
@@ -129,6 +131,8 @@ class Monitor:
     # -- building --------------------------------------------------------------------------
 
     def _build(self, node: S.Formula) -> _Node:
+        if isinstance(node, S.Derived):  # xor: its definition
+            return self._build(node.expand())
         if not any(isinstance(n, _TEMPORAL) for n in node.walk()):
             leaf = _Leaf(_formula_column(node))
             self._leaves.append(leaf)
@@ -263,6 +267,15 @@ class Monitor:
                 raise TraceError(f"signal {name!r} has {len(col)} samples but time has {n}")
             columns[name] = col[0] if n == 1 else col
         return times, columns
+
+
+def _refuse_steps(formula: S.Formula) -> None:
+    for node in formula.walk():
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):
+            raise STLError(
+                f"online monitoring does not support {str(node).split('(')[0]}(...) yet "
+                f"(in '{node}'): evaluate the whole trace offline (stl check)"
+            )
 
 
 def _refuse_unbounded(formula: S.Formula) -> None:
@@ -463,6 +476,12 @@ def _expr_column(e: S.Expr) -> Column:
         return _lift1(abs, _expr_column(e.arg))
     if isinstance(e, S.BinOp):
         return _lift(_ARITH[e.op], _expr_column(e.left), _expr_column(e.right))
+    if isinstance(e, S.Func):
+        name = e.name
+        return _lift1(lambda a: apply_scalar(name, a), _expr_column(e.arg))
+    if isinstance(e, S.Func2):
+        name = e.name
+        return _lift(lambda a, b: apply_scalar(name, a, b), _expr_column(e.left), _expr_column(e.right))
     raise STLError(f"online monitoring cannot evaluate {type(e).__name__}")
 
 
@@ -503,6 +522,8 @@ def _formula_column(f: S.Formula) -> Column:
         return _lift1(_neg1, _formula_column(f.arg))
     if isinstance(f, (S.And, S.Or, S.Implies, S.Iff)):
         return _lift(_BOOL2[type(f)], _formula_column(f.left), _formula_column(f.right))
+    if isinstance(f, S.Derived):
+        return _formula_column(f.expand())
     raise STLError(f"online monitoring cannot evaluate {type(f).__name__}")
 
 

@@ -41,7 +41,7 @@ __all__ = ["KEYWORDS", "parse", "parse_expr"]
 
 #: Reserved words: none of them can be a signal, parameter, definition or requirement name.
 KEYWORDS: frozenset[str] = frozenset(
-    "G F U H O S always eventually until historically once since not and or implies iff "
+    "G F U H O S always eventually until historically once since not and or xor implies iff "
     "true false inf abs param require weight".split()
 )
 
@@ -59,7 +59,7 @@ _OPERAND_START = {"NUMBER", "NAME", "INF", "ADD_OP", "LPAR", "ABS", "TRUE", "FAL
 # Tokens that can only start a formula (prefix operators).
 _PREFIX = {"!", "not", "G", "always", "F", "eventually", "H", "historically", "O", "once"}
 # Infix operators (after a complete operand).
-_INFIX = {"<->", "iff", "->", "implies", "|", "or", "&", "and", "U", "until", "S", "since"}
+_INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since"}
 _INFIX_TERMINALS = {"CMP_OP", "ADD_OP", "MUL_OP"}
 
 
@@ -344,6 +344,37 @@ class _Builder(Transformer):
     def iff(self, meta, children):
         return self._logic(S.Iff, "<->", meta, children)
 
+    def xor(self, meta, children):
+        return self._logic(S.Xor, "xor", meta, children)
+
+    # -- calls: functions of expressions, prev/next/rise/fall of formulas -------------------
+
+    _STEPS = {"prev": S.Prev, "next": S.Next, "rise": S.Rise, "fall": S.Fall}
+
+    def call(self, meta, children):
+        name_tok, *args = children
+        name, span = str(name_tok), _span(meta)
+        step = self._STEPS.get(name)
+        arity = 1 if step is not None else S.FUNCTIONS.get(name)
+        if arity is None:
+            known = tuple(sorted([*S.FUNCTIONS, *self._STEPS]))
+            raise self._error(
+                f"unknown function '{name}'" + (_did_you_mean(name, known) or
+                                                 f" (known: {', '.join(known)})"),
+                _token_span(name_tok), UnknownNameError, name=name, known=known,
+            )
+        if len(args) != arity:
+            raise self._error(
+                f"'{name}' takes {arity} argument{'s' if arity > 1 else ''}, got {len(args)}", span
+            )
+        if step is not None:
+            return step(self.formula(args[0], f"as the argument of '{name}'"), span=span)
+        role = f"as an argument of '{name}'"
+        exprs = [self.expr(a, role) for a in args]
+        if arity == 1:
+            return S.Func(name, exprs[0], span=span)
+        return S.Func2(name, exprs[0], exprs[1], span=span)
+
     def _unary(self, cls, meta, children):
         interval, arg = children
         arg = self.formula(arg, f"as the operand of '{cls.keyword}'")
@@ -397,6 +428,14 @@ class _Builder(Transformer):
             return -self.constant(node.arg, what)
         if isinstance(node, S.Abs):
             return abs(self.constant(node.arg, what))
+        if isinstance(node, (S.Func, S.Func2)):
+            from stl._functions import apply_scalar
+
+            args = [self.constant(c, what) for c in node.children()]
+            try:
+                return apply_scalar(node.name, *args)
+            except STLError as exc:
+                raise self._error(f"{what}: {exc.message}", node.span) from None
         if isinstance(node, S.BinOp):
             left, right = self.constant(node.left, what), self.constant(node.right, what)
             if node.op == "/" and right == 0:
@@ -468,6 +507,10 @@ def _expected_phrase(expected: set[str]) -> tuple[str, tuple[str, ...]]:
         rest -= _OPERAND_START | {n for n, v in values.items() if v in _PREFIX}
     operators = {n for n in rest if values[n] in _INFIX or n in _INFIX_TERMINALS}
     rest -= operators
+    if operators:
+        # After a complete operand '(' could only open a call ("x(" if x were a function):
+        # listing it would only confuse.
+        rest.discard("LPAR")
     listed = [_display(n) for n in sorted(rest, key=lambda n: (n == "$END", n == "NAME", _display(n)))]
     parts += listed
     if operators:

@@ -3,11 +3,16 @@
 Two kinds of node:
 
 * expressions (:class:`Expr`): real-valued terms over signals — :class:`Const`, :class:`Var`,
-  :class:`Neg`, :class:`BinOp` (``+ - * /``) and :class:`Abs`;
+  :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs` and the functions :class:`Func`
+  (``sqrt exp log``) and :class:`Func2` (``pow min max``);
 * formulas (:class:`Formula`): :class:`TrueF`, :class:`FalseF`, :class:`Compare`, :class:`Not`,
-  :class:`And`, :class:`Or`, :class:`Implies`, :class:`Iff`, the future operators
-  :class:`Always`, :class:`Eventually`, :class:`Until` and the past operators
-  :class:`Historically`, :class:`Once`, :class:`Since`.
+  :class:`And`, :class:`Or`, :class:`Xor`, :class:`Implies`, :class:`Iff`, the future operators
+  :class:`Always`, :class:`Eventually`, :class:`Until`, :class:`Next`, the past operators
+  :class:`Historically`, :class:`Once`, :class:`Since`, :class:`Prev`, and the edges
+  :class:`Rise`, :class:`Fall`.
+
+:class:`Xor`, :class:`Rise` and :class:`Fall` are defined by other operators
+(:meth:`Derived.expand`); backends evaluate that expansion, so each has one definition.
 
 Nodes are frozen dataclasses. Each carries the :class:`Span` of source text it was parsed from;
 spans are ignored by ``==`` and ``hash`` so that ``parse(str(phi)) == phi``.
@@ -35,9 +40,10 @@ if TYPE_CHECKING:  # pragma: no cover
     pass
 
 __all__ = [
-    "Abs", "Always", "And", "BinOp", "Compare", "Const", "Eventually", "Expr", "FalseF",
-    "Formula", "Historically", "Iff", "Implies", "Interval", "Neg", "Node", "Not", "Once", "Or",
-    "Since", "Span", "TrueF", "Until", "Var",
+    "Abs", "Always", "And", "BinOp", "Compare", "Const", "Derived", "Eventually", "Expr", "Fall",
+    "FalseF", "Formula", "Func", "Func2", "Historically", "Iff", "Implies", "Interval", "Neg",
+    "Next", "Node", "Not", "Once", "Or", "Prev", "Rise", "Since", "Span", "TrueF", "Until", "Var",
+    "Xor",
 ]
 
 
@@ -212,6 +218,55 @@ class Abs(Expr):
         return f"abs({self.arg})"
 
 
+FUNCTIONS: dict[str, int] = {"sqrt": 1, "exp": 1, "log": 1, "pow": 2, "min": 2, "max": 2}
+"""Functions of expressions and their number of arguments (``docs/stl-language.md``)."""
+
+
+@dataclass(frozen=True)
+class Func(Expr):
+    """``name(arg)`` for ``name`` in ``sqrt exp log``; outside the domain (``sqrt`` or ``log`` of
+    a negative number) evaluation raises :class:`~stl.errors.STLError`, never returns NaN.
+
+    Example:
+        >>> str(Func("sqrt", BinOp("+", Var("x"), Const(1.0))))
+        'sqrt(x + 1)'
+    """
+
+    name: str
+    arg: Expr
+    span: Span | None = _span_field()
+
+    def __post_init__(self) -> None:
+        if FUNCTIONS.get(self.name) != 1:
+            raise ValueError(f"unknown one-argument function {self.name!r}")
+
+    def __str__(self) -> str:
+        return f"{self.name}({self.arg})"
+
+
+@dataclass(frozen=True)
+class Func2(Expr):
+    """``name(left, right)`` for ``name`` in ``pow min max``; ``pow`` of a negative base to a
+    non-integer exponent raises :class:`~stl.errors.STLError` (never NaN).
+
+    Example:
+        >>> str(Func2("pow", Var("x"), Const(2.0))), str(Func2("max", Var("x"), Neg(Var("y"))))
+        ('pow(x, 2)', 'max(x, -y)')
+    """
+
+    name: str
+    left: Expr
+    right: Expr
+    span: Span | None = _span_field()
+
+    def __post_init__(self) -> None:
+        if FUNCTIONS.get(self.name) != 2:
+            raise ValueError(f"unknown two-argument function {self.name!r}")
+
+    def __str__(self) -> str:
+        return f"{self.name}({self.left}, {self.right})"
+
+
 # ---------------------------------------------------------------------------------------------
 # Formulas
 # ---------------------------------------------------------------------------------------------
@@ -354,6 +409,39 @@ class Or(Formula):
         return f"{self._wrap(self.left, 20)} | {self._wrap(self.right, 21)}"
 
 
+class Derived(Formula):
+    """An operator defined by others: backends and the reference evaluate :meth:`expand`."""
+
+    def expand(self) -> Formula:  # pragma: no cover - every subclass defines it
+        """The same formula written with the core operators (one level)."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Xor(Derived):
+    """``left xor right`` (left-associative, between ``|`` and ``&``): exactly one holds.
+
+    Robustness ``max(min(l, -r), min(-l, r))``, i.e. ``!(left <-> right)``: positive iff the
+    operands have opposite signs, with magnitude ``min(|l|, |r|)`` (rtamt's ``|l - r|`` is not
+    sign-correct: see ``docs/semantics.md``).
+
+    Example:
+        >>> str(Xor(Compare(">", Var("x"), Const(0.0)), Compare(">", Var("y"), Const(0.0))).expand())
+        '!(x > 0 <-> y > 0)'
+    """
+
+    left: Formula
+    right: Formula
+    span: Span | None = _span_field()
+    precedence: ClassVar[int] = 25
+
+    def __str__(self) -> str:
+        return f"{self._wrap(self.left, 25)} xor {self._wrap(self.right, 26)}"
+
+    def expand(self) -> Formula:
+        return Not(Iff(self.left, self.right))
+
+
 @dataclass(frozen=True)
 class Implies(Formula):
     """``left -> right`` (right-associative): robustness ``max(-left, right)``."""
@@ -479,3 +567,85 @@ class Since(_Binary):
     interval: Interval = Interval()
     span: Span | None = _span_field()
     keyword: ClassVar[str] = "S"
+
+
+class _Step(Formula):
+    """``prev(arg)`` / ``next(arg)``: the robustness of ``arg`` one sample before / after."""
+
+    keyword: ClassVar[str]
+    arg: Formula
+
+    def __str__(self) -> str:
+        return f"{self.keyword}({self.arg})"
+
+
+@dataclass(frozen=True)
+class Prev(_Step):
+    """``prev(arg)``: ``arg`` at the previous sample; ``+inf`` at the first sample (like the
+    empty window of ``H``: nothing before the trace contradicts it). ``!prev(!arg)`` is the
+    strong form, ``-inf`` there.
+
+    Example:
+        >>> str(Prev(Compare(">", Var("x"), Const(0.0))))
+        'prev(x > 0)'
+    """
+
+    arg: Formula
+    span: Span | None = _span_field()
+    keyword: ClassVar[str] = "prev"
+
+
+@dataclass(frozen=True)
+class Next(_Step):
+    """``next(arg)``: ``arg`` at the next sample; ``+inf`` at the last sample (like the empty
+    window of ``G``). Its horizon is the argument's plus one sample, which ``horizon`` (in time
+    units) does not count.
+
+    Example:
+        >>> str(Next(Next(TrueF())))
+        'next(next(true))'
+    """
+
+    arg: Formula
+    span: Span | None = _span_field()
+    keyword: ClassVar[str] = "next"
+
+
+@dataclass(frozen=True)
+class Rise(Derived):
+    """``rise(arg)``: ``arg`` holds now and did not at the previous sample,
+    ``arg & prev(!arg)``; at the first sample that is ``arg`` itself (as in rtamt).
+
+    Example:
+        >>> str(Rise(Compare(">", Var("x"), Const(0.0))).expand())
+        'x > 0 & prev(!(x > 0))'
+    """
+
+    arg: Formula
+    span: Span | None = _span_field()
+
+    def __str__(self) -> str:
+        return f"rise({self.arg})"
+
+    def expand(self) -> Formula:
+        return And(self.arg, Prev(Not(self.arg)))
+
+
+@dataclass(frozen=True)
+class Fall(Derived):
+    """``fall(arg)``: ``arg`` does not hold now but did at the previous sample,
+    ``!arg & prev(arg)``; at the first sample that is ``!arg`` (as in rtamt).
+
+    Example:
+        >>> str(Fall(Compare(">", Var("x"), Const(0.0))).expand())
+        '!(x > 0) & prev(x > 0)'
+    """
+
+    arg: Formula
+    span: Span | None = _span_field()
+
+    def __str__(self) -> str:
+        return f"fall({self.arg})"
+
+    def expand(self) -> Formula:
+        return And(Not(self.arg), Prev(self.arg))

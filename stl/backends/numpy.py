@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_numpy
 from stl.backends import _windows as W
 from stl.errors import STLError, TraceError
 
@@ -167,6 +168,10 @@ class _Context:
         """True if ``out`` shares no memory with the caller's signals (it may be returned)."""
         return out.flags.owndata and not any(out is a for a in self.signals.values())
 
+    def where(self, k: int, shape: tuple[int, ...]) -> str:
+        """Position of the flat index ``k`` of an array of ``shape`` ``[..., T]``, for messages."""
+        return f"at sample {k % shape[-1]}"
+
     def offsets(self, interval: S.Interval, past: bool) -> tuple[int, int] | None:
         """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) on a uniform grid."""
         if self.dt is not None:
@@ -213,6 +218,20 @@ _ARITH: dict[str, Callable] = {"+": np.add, "-": np.subtract, "*": np.multiply, 
 
 def _binop(ctx: _Context, node: S.BinOp) -> np.ndarray:
     return _ARITH[node.op](ctx.eval(node.left), ctx.eval(node.right))
+
+
+def _func(ctx: _Context, node: S.Func | S.Func2) -> np.ndarray:
+    args = [ctx.eval(c) for c in node.children()]
+    return apply_numpy(node.name, *args, where=ctx.where)
+
+
+def _step(offset: int):
+    """``prev`` (offset -1) / ``next`` (+1): the argument one sample away, ``+inf`` past the trace."""
+
+    def rule(ctx: _Context, node) -> np.ndarray:
+        return W.sliding_offsets(ctx.signal(node.arg), offset, offset, np.minimum, math.inf)
+
+    return rule
 
 
 def _compare(ctx: _Context, node: S.Compare) -> np.ndarray:
@@ -310,4 +329,12 @@ _RULES: dict[type, Callable[[_Context, Any], np.ndarray]] = {
     S.Once: _temporal(np.maximum, -math.inf, past=True),
     S.Until: _until,
     S.Since: _since,
+    S.Func: _func,
+    S.Func2: _func,
+    S.Prev: _step(-1),
+    S.Next: _step(1),
+    # Derived operators evaluate their definition (memoised like any subformula).
+    S.Xor: lambda ctx, node: ctx.eval(node.expand()),
+    S.Rise: lambda ctx, node: ctx.eval(node.expand()),
+    S.Fall: lambda ctx, node: ctx.eval(node.expand()),
 }

@@ -33,6 +33,7 @@ import torch
 from torch import Tensor
 
 from stl import syntax as S
+from stl._functions import UNDEFINED, domain_message
 from stl.backends import _torch_windows as W
 from stl.backends._windows import check_time
 from stl.errors import STLError, TraceError
@@ -305,7 +306,46 @@ def _expr(node: S.Expr, ctx: _Context) -> Tensor:
         if node.op == "*":
             return left * right
         return left / right
+    if isinstance(node, (S.Func, S.Func2)):
+        return _func(node.name, [_expr(c, ctx) for c in node.children()], ctx)
     raise STLError(f"the torch backend cannot evaluate expression {type(node).__name__}")
+
+
+_FUNCS = {
+    "sqrt": torch.sqrt, "exp": torch.exp, "log": torch.log, "pow": torch.pow,
+    "min": torch.minimum, "max": torch.maximum,
+}
+
+
+def _func(name: str, args: list[Tensor], ctx: _Context) -> Tensor:
+    """A function of expressions; where it is undefined, the one message of ``stl._functions``.
+
+    The check costs one device-to-host sync per ``sqrt``/``log``/``pow`` node.
+    """
+    out = _FUNCS[name](*args)
+    if name in UNDEFINED:
+        bad = torch.isnan(out)
+        for a in args:
+            bad = bad & ~torch.isnan(a)
+        if bool(bad.any()):
+            k = int(torch.nonzero(bad.reshape(-1))[0])
+            values = tuple(float(torch.broadcast_to(a, out.shape).reshape(-1)[k]) for a in args)
+            i = k % out.shape[-1] if out.ndim else 0
+            raise STLError(domain_message(name, values, f"at sample {i}"))
+    return out
+
+
+def _step(p: Pair, offset: int) -> Pair:
+    """``prev`` (offset -1) / ``next`` (+1) of both tensors of a pair; ``+inf`` past the trace."""
+
+    def shift(x: Tensor) -> Tensor:
+        pad = x.new_full((*x.shape[:-1], 1), math.inf)
+        if offset < 0:
+            return torch.cat([pad, x[..., :-1]], -1)
+        return torch.cat([x[..., 1:], pad], -1)
+
+    lo, up = p
+    return _same(shift(lo)) if lo is up else (shift(lo), shift(up))
 
 
 def _compare(node: S.Compare, ctx: _Context) -> Tensor:
@@ -350,6 +390,10 @@ def _eval(node: S.Formula, ctx: _Context) -> Pair:
         win = ctx.window(node.interval, past)
         is_min = isinstance(node, (S.Always, S.Historically))
         return _windowed(_eval(node.arg, ctx), win, ctx, is_min)
+    if isinstance(node, (S.Prev, S.Next)):
+        return _step(_eval(node.arg, ctx), -1 if isinstance(node, S.Prev) else 1)
+    if isinstance(node, S.Derived):
+        return _eval(node.expand(), ctx)
     if isinstance(node, (S.Until, S.Since)):
         past = isinstance(node, S.Since)
         win = ctx.window(node.interval, past)

@@ -105,7 +105,11 @@ def _rtamt_expr(e: S.Expr) -> str:
         return f"abs({_rtamt_expr(e.arg)})"
     if isinstance(e, S.BinOp):
         return f"({_rtamt_expr(e.left)} {e.op} {_rtamt_expr(e.right)})"
-    raise PeerUnsupported(f"rtamt: no expression {type(e).__name__}")
+    if isinstance(e, S.Func) and e.name in ("sqrt", "exp"):
+        return f"{e.name}({_rtamt_expr(e.arg)})"
+    if isinstance(e, S.Func2) and e.name == "pow":
+        return f"pow({_rtamt_expr(e.left)}, {_rtamt_expr(e.right)})"
+    raise PeerUnsupported(f"rtamt: no expression {type(e).__name__} {getattr(e, 'name', '')}")
 
 
 def _samples(bound: float, dt: float) -> int:
@@ -122,7 +126,8 @@ def to_rtamt(phi: S.Formula, *, dt: float = 1.0) -> str:
     """``phi`` in rtamt's discrete-time syntax, interval bounds converted to samples of ``dt``.
 
     Rewrites (exact on every sample, see ``docs/peers.md``): ``a <-> b`` becomes
-    ``(a implies b) and (b implies a)`` (rtamt's ``iff`` is ``-|a - b|``); our inclusive
+    ``(a implies b) and (b implies a)`` (rtamt's ``iff`` is ``-|a - b|``), ``a xor b`` becomes
+    ``(a and not b) or (not a and b)`` (rtamt's ``xor`` is ``|a - b|``); our inclusive
     ``l U[a,b] r`` becomes rtamt's ``l until[a,b] (l and r)`` (rtamt's until does not take ``l``
     at the instant ``r`` is met), likewise for since; ``[a, inf]`` windows with ``a > 0``, which
     rtamt cannot bound, become an ``[a, a]`` shift of the unbounded operator.
@@ -167,6 +172,12 @@ def to_rtamt(phi: S.Formula, *, dt: float = 1.0) -> str:
         if isinstance(f, S.Iff):
             a, b = go(f.left), go(f.right)
             return f"(({a}) implies ({b})) and (({b}) implies ({a}))"
+        if isinstance(f, S.Xor):
+            # rtamt's xor is |a - b| (not sign-correct): spell ours out.
+            a, b = go(f.left), go(f.right)
+            return f"(({a}) and not({b})) or (not({a}) and ({b}))"
+        if isinstance(f, (S.Prev, S.Next, S.Rise, S.Fall)):
+            return f"{type(f).__name__.lower()}({go(f.arg)})"
         if isinstance(f, S.Always):
             return unary("always", go(f.arg), f.interval)
         if isinstance(f, S.Eventually):

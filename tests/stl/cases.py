@@ -103,6 +103,27 @@ CASES: list[Case] = [
     # Round-off: 3 * 0.1 != 0.3 in floating point, yet the window [t+0.3, t+0.3] holds t + 3 dt.
     Case("roundoff-F", "F[0.3,0.3](x > 0)", {"x": [0, 1, 2, 3, 4]}, [3, 4, -INF, -INF, -INF], dt=0.1),
     Case("roundoff-O", "O[0.3,0.3](x > 0)", {"x": [0, 1, 2, 3, 4]}, [-INF, -INF, -INF, 0, 1], dt=0.1),
+    # Issue 13: prev / next shift by one sample (not by time); +inf past either end, like an
+    # empty G or H window. x - 1 = [2, 0, 1, 3].
+    Case("prev", "prev(x > 1)", X4, [INF, 2, 0, 1]),
+    Case("next", "next(x > 1)", X4, [0, 1, 3, INF]),
+    Case("prev-strong", "!prev(!(x > 1))", X4, [-INF, 2, 0, 1]),
+    Case("prev-nonuniform", "prev(x > 1)", X4, [INF, 2, 0, 1], time=[0, 0.5, 2, 2.5]),
+    Case("G-next", "G[0,1](next(x > 1))", X4, [0, 1, 3, INF]),
+    # rise = phi & prev(!phi), fall = !phi & prev(phi); x - 2 = [1, -1, 0, 2].
+    # rise: [1 (first sample: phi), min(-1, -1), min(0, 1), min(2, -0)]
+    Case("rise", "rise(x > 2)", X4, [1, -1, 0, 0]),
+    # fall: [-1 (first sample: !phi), min(1, 1), min(-0, -1), min(-2, 0)]
+    Case("fall", "fall(x > 2)", X4, [-1, 1, -1, -2]),
+    # xor = max(min(a, -b), min(-a, b)); a = x - 1 = [2, 0, 1], b = y = [1, -2, 0.5].
+    Case("xor", "x > 1 xor y > 0", {"x": [3, 1, 2], "y": [1, -2, 0.5]}, [-1, 0, -0.5]),
+    # Functions; log(0) = -inf and pow(0, -1) = inf are IEEE values, not errors.
+    Case("sqrt", "sqrt(x) > 1", {"x": [4, 1, 0.25]}, [1, 0, -0.5]),
+    Case("log", "log(x) < 0", {"x": [1, 0]}, [0, INF]),
+    Case("exp", "exp(x) >= 1", {"x": [0]}, [0]),
+    Case("pow", "pow(x, 2) <= 4", {"x": [1, -2, 3]}, [3, 0, -5]),
+    Case("pow-inf", "pow(x, -1) > 0", {"x": [0, 2]}, [INF, 0.5]),
+    Case("min-max", "max(x, y) - min(x, y) <= 1", {"x": [1, 3], "y": [2, 0]}, [0, -2]),
     # One sample.
     Case("T1-G", "G[0,5](x > 0)", {"x": [2]}, [2]),
     Case("T1-F-empty", "F[1,2](x > 0)", {"x": [2]}, [-INF]),
@@ -138,4 +159,7 @@ BAD_INPUTS: list[BadInput] = [
     BadInput("scalar", "x > 0", {"x": 1.0}, "TraceError"),
     BadInput("not-numbers", "x > 0", {"x": ["a", "b"]}, "TraceError"),
     BadInput("ragged", "x > 0", {"x": [[1.0, 2.0], [1.0]]}, "TraceError"),
+    BadInput("sqrt-negative", "sqrt(x) > 0", {"x": [1.0, -1.0]}, "STLError"),
+    BadInput("log-negative", "G(log(x) > 0)", {"x": [1.0, -1.0]}, "STLError"),
+    BadInput("pow-negative-base", "pow(x, 1.5) > 0", {"x": [-1.0]}, "STLError"),
 ]

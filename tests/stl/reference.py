@@ -69,7 +69,40 @@ def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int) -> float:
                 math.copysign(1.0, right)
             )
         return left / right
+    if isinstance(e, (S.Func, S.Func2)):
+        args = [_expr(c, signals, i) for c in e.children()]
+        return _function(e.name, args)
     raise TypeError(f"not an expression: {e!r}")
+
+
+class DomainError(ValueError):
+    """A function applied outside its domain (the backends raise STLError there)."""
+
+
+def _function(name: str, args: list[float]) -> float:
+    x = args[0]
+    if name == "sqrt":
+        if x < 0:
+            raise DomainError(name)
+        return math.sqrt(x)
+    if name == "log":
+        if x < 0:
+            raise DomainError(name)
+        return -INF if x == 0 else math.log(x)
+    if name == "exp":
+        return INF if x > 709.78 else math.exp(x)
+    if name == "pow":
+        k = args[1]
+        if x < 0 and math.isfinite(k) and k != int(k):
+            raise DomainError(name)
+        if x == 0 and k < 0:  # IEEE: +inf, or -inf for -0 to an odd integer power
+            odd = k == int(k) and int(k) % 2 == 1
+            return math.copysign(INF, x) if odd else INF
+        try:
+            return math.pow(x, k)
+        except OverflowError:
+            return INF if x > 0 or k % 2 == 0 else -INF
+    return min(args) if name == "min" else max(args)
 
 
 def rho_at(
@@ -107,6 +140,19 @@ def rho_at(
     if isinstance(phi, S.Iff):
         a, b = r(phi.left, i), r(phi.right, i)
         return min(max(-a, b), max(a, -b))
+    if isinstance(phi, S.Xor):
+        a, b = r(phi.left, i), r(phi.right, i)
+        return max(min(a, -b), min(-a, b))
+    if isinstance(phi, S.Prev):
+        return INF if i == 0 else r(phi.arg, i - 1)
+    if isinstance(phi, S.Next):
+        return INF if i == len(time) - 1 else r(phi.arg, i + 1)
+    if isinstance(phi, S.Rise):
+        now = r(phi.arg, i)
+        return now if i == 0 else min(now, -r(phi.arg, i - 1))
+    if isinstance(phi, S.Fall):
+        now = -r(phi.arg, i)
+        return now if i == 0 else min(now, r(phi.arg, i - 1))
     if isinstance(phi, S.Always):
         return _min(r(phi.arg, j) for j in window(time, i, phi.interval, past=False))
     if isinstance(phi, S.Eventually):

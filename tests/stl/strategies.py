@@ -29,22 +29,52 @@ def _const() -> st.SearchStrategy[S.Const]:
     return st.builds(S.Const, st.sampled_from([0.0, 0.5, 1.0, -1.0, 2.0, 0.25, -3.5]))
 
 
-def expressions(max_leaves: int = 4) -> st.SearchStrategy[S.Expr]:
+def expressions(max_leaves: int = 4, *, functions: bool = False) -> st.SearchStrategy[S.Expr]:
+    """Random expressions; ``functions`` adds ``sqrt exp log pow min max``, applied only where
+    they are defined (``sqrt(abs(e))``, ``log(abs(e) + 1)``, integer powers...), so that
+    evaluation never hits a domain error."""
+    leaves = st.one_of(st.builds(S.Var, st.sampled_from(SIGNALS)), _const())
+
+    def extend(inner):
+        options = [
+            st.builds(S.BinOp, st.sampled_from(["+", "-", "*"]), inner, inner),
+            st.builds(S.Neg, inner),
+            st.builds(S.Abs, inner),
+        ]
+        if functions:
+            options += [
+                st.builds(lambda e: S.Func("sqrt", S.Abs(e)), inner),
+                st.builds(lambda e: S.Func("log", S.BinOp("+", S.Abs(e), S.Const(1.0))), inner),
+                st.builds(lambda e: S.Func("exp", S.BinOp("*", e, S.Const(0.25))), inner),
+                st.builds(S.Func2, st.just("pow"), inner, st.builds(S.Const, st.sampled_from([0.0, 1.0, 2.0, 3.0]))),
+                st.builds(lambda e, k: S.Func2("pow", S.Abs(e), S.Const(k)), inner, st.sampled_from([0.5, 1.5])),
+                st.builds(S.Func2, st.sampled_from(["min", "max"]), inner, inner),
+            ]
+        return st.one_of(options)
+
+    return st.recursive(leaves, extend, max_leaves=max_leaves)
+
+
+def any_expressions(max_leaves: int = 4) -> st.SearchStrategy[S.Expr]:
+    """Every expression form, functions with any arguments (for printing and parsing)."""
     leaves = st.one_of(st.builds(S.Var, st.sampled_from(SIGNALS)), _const())
     return st.recursive(
         leaves,
         lambda inner: st.one_of(
-            st.builds(S.BinOp, st.sampled_from(["+", "-", "*"]), inner, inner),
+            st.builds(S.BinOp, st.sampled_from(["+", "-", "*", "/"]), inner, inner),
             st.builds(S.Neg, inner),
             st.builds(S.Abs, inner),
+            st.builds(S.Func, st.sampled_from(["sqrt", "exp", "log"]), inner),
+            st.builds(S.Func2, st.sampled_from(["pow", "min", "max"]), inner, inner),
         ),
         max_leaves=max_leaves,
     )
 
 
-def predicates() -> st.SearchStrategy[S.Compare]:
+def predicates(functions: bool = False) -> st.SearchStrategy[S.Compare]:
     return st.builds(
-        S.Compare, st.sampled_from(["<", "<=", ">", ">="]), expressions(3), expressions(2)
+        S.Compare, st.sampled_from(["<", "<=", ">", ">="]),
+        expressions(3, functions=functions), expressions(2, functions=functions),
     )
 
 
@@ -55,9 +85,13 @@ def formulas(
     until: bool = True,
     constants: bool = True,
     equality: bool = False,
+    extended: bool = False,
 ) -> st.SearchStrategy[S.Formula]:
-    """Random formulas over signals ``x, y, z``; flags switch operator families off."""
-    atoms = [predicates()]
+    """Random formulas over signals ``x, y, z``; flags switch operator families off.
+
+    ``extended`` adds the operators of issue 13 (``xor prev next rise fall`` and functions in
+    expressions), which not every evaluator (the peers, the online monitor) supports."""
+    atoms = [predicates(functions=extended)]
     if constants:
         atoms.append(st.sampled_from([S.TrueF(), S.FalseF()]))
     if equality:
@@ -77,6 +111,15 @@ def formulas(
         ]
         if until:
             options.append(st.builds(S.Until, inner, inner, intervals()))
+        if extended:
+            options += [
+                st.builds(S.Xor, inner, inner),
+                st.builds(S.Next, inner),
+                st.builds(S.Rise, inner),
+                st.builds(S.Fall, inner),
+            ]
+            if past:
+                options.append(st.builds(S.Prev, inner))
         if past:
             options += [
                 st.builds(S.Historically, inner, intervals()),

@@ -48,6 +48,39 @@ def test_matches_reference_nonuniform(phi, trace):
     _check(phi, *trace)
 
 
+@SETTINGS
+@given(formulas(extended=True), traces())
+def test_extended_operators_match_reference(phi, trace):
+    """xor, prev, next, rise, fall and functions in expressions (issue 13)."""
+    signals, time = trace
+    got = robustness(phi, signals, time)
+    expected = np.array(reference.robustness(phi, signals, time))
+    assert np.array_equal(np.isinf(got), np.isinf(expected)), str(phi)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=str(phi))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("sqrt(x) > 0", r"sqrt\(-1\) is undefined at sample 1: sqrt of a negative number"),
+        ("log(x - 1) > 0", r"log\(-2\) is undefined at sample 1: log of a negative number"),
+        ("pow(x, 0.5) > 0", r"pow\(-1, 0.5\) is undefined at sample 1: a negative base"),
+        ("G(pow(x, y) < 9)", r"pow\(-1, 0.5\) is undefined at sample 1"),
+    ],
+)
+def test_function_domain_errors(text, message):
+    signals = {"x": np.array([4.0, -1.0, 0.0]), "y": np.array([2.0, 0.5, -1.0])}
+    with pytest.raises(stl.errors.STLError, match=message):
+        robustness(_parse(text), signals)
+
+
+def test_functions_ieee_limits_are_not_errors():
+    signals = {"x": np.array([0.0, 1000.0])}
+    assert robustness(_parse("log(x) < 0"), signals)[0] == math.inf
+    assert robustness(_parse("pow(x, -1) > 0"), signals)[0] == math.inf
+    assert robustness(_parse("exp(x) > 0"), signals)[1] == math.inf
+
+
 _real = st.floats(-5, 5, allow_nan=False, width=64)
 
 

@@ -12,7 +12,7 @@ from stl import STLSyntaxError, UnknownNameError, parse
 from stl import syntax as S
 from stl.errors import STLError
 from stl.parser import KEYWORDS, parse_expr
-from tests.stl.strategies import formulas
+from tests.stl.strategies import any_expressions, formulas
 
 x, y, z = S.Var("x"), S.Var("y"), S.Var("z")
 
@@ -52,6 +52,46 @@ def _expected(phi: S.Formula) -> S.Node:
 @given(formulas(max_leaves=10, equality=True))
 def test_printing_parses_back_to_an_equal_formula(phi):
     assert parse(str(phi)) == _expected(phi)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formulas(max_leaves=10, equality=True, extended=True))
+def test_printing_round_trip_extended_operators(phi):
+    """xor, prev, next, rise, fall and the functions print and parse back (issue 13)."""
+    assert parse(str(phi)) == _expected(phi)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(any_expressions(max_leaves=8))
+def test_function_expressions_round_trip(node):
+    assert parse_expr(str(node)) == _expected(node)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("foo(x) > 1", "unknown function 'foo'"),
+        ("mx(x, y) > 1", "unknown function 'mx' (did you mean 'max'"),
+        ("pow(x) > 1", "'pow' takes 2 arguments, got 1"),
+        ("prev(x > 0, y > 0)", "'prev' takes 1 argument, got 2"),
+        ("sqrt(x > 1) > 0", "expected an expression as an argument of 'sqrt'"),
+        ("rise(x) ", "expected a formula as the argument of 'rise'"),
+        ("x > 0 xor y", "expected a formula as an operand of 'xor'"),
+        ("G[0, log(-1)](x > 0)", "log(-1) is undefined"),
+    ],
+)
+def test_call_errors(text, message):
+    with pytest.raises(STLError) as info:
+        parse(text)
+    assert message in str(info.value)
+
+
+def test_xor_precedence_and_names_that_are_functions():
+    assert str(parse("a > 0 | b > 0 xor c > 0 & d > 0")) == "a > 0 | b > 0 xor c > 0 & d > 0"
+    assert parse("a > 0 | b > 0 xor c > 0") == S.Or(
+        parse("a > 0"), S.Xor(parse("b > 0"), parse("c > 0")))
+    assert str(parse("(a > 0 | b > 0) xor c > 0")) == "(a > 0 | b > 0) xor c > 0"
+    assert parse("next + max > log").signals == ("log", "max", "next")  # still signal names
 
 
 @pytest.mark.parametrize(

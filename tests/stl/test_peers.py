@@ -74,6 +74,41 @@ def test_rtamt_matches_on_every_sample(phi, tr):
     _close(_ours(phi, signals, time), P.rtamt_robustness(phi, signals, time), np.ones(len(time), bool), text)
 
 
+def _rtamt_has(phi: S.Formula) -> bool:
+    """No function rtamt lacks (it has sqrt, exp and pow, not log, min or max)."""
+    return not any(getattr(n, "name", None) in ("log", "min", "max") for n in phi.walk()
+                   if isinstance(n, (S.Func, S.Func2)))
+
+
+@needs_rtamt
+@_SETTINGS
+@given(phi=formulas(max_leaves=4, constants=False, extended=True).filter(_rtamt_has),
+       tr=traces(min_len=2, max_len=15))
+def test_rtamt_matches_extended_operators(phi, tr):
+    """prev, next, rise, fall, xor (spelt out) and sqrt, exp, pow against rtamt (issue 13)."""
+    signals, time = _uniform(tr)
+    text = P.to_rtamt(phi, dt=0.5)
+    _close(_ours(phi, signals, time), P.rtamt_robustness(phi, signals, time), np.ones(len(time), bool), text)
+
+
+@needs_rtamt
+def test_rtamt_xor_is_not_sign_correct():
+    """rtamt's xor is |a - b|; ours is max(min(a, -b), min(-a, b)) = !(a <-> b). Where exactly
+    one operand holds (opposite signs) rtamt gives |a| + |b| and we give min(|a|, |b|); where
+    both or neither hold rtamt still gives ||a| - |b|| >= 0, we give -min(|a|, |b|) <= 0."""
+    phi, signals, time = parse("x > 2 xor y > 0"), {"x": _X, "y": _Y}, np.arange(8.0)
+    peer = P.rtamt_robustness(phi, signals, time, spec_text="(x > 2) xor (y > 0)")
+    a, b = _X - 2, _Y
+    assert peer.tolist() == np.abs(a - b).tolist()
+    ours = _ours(phi, signals, time)
+    opposite = np.sign(a) * np.sign(b) < 0
+    np.testing.assert_array_equal(ours[opposite], np.minimum(np.abs(a), np.abs(b))[opposite])
+    np.testing.assert_array_equal(peer[opposite], (np.abs(a) + np.abs(b))[opposite])
+    same = np.sign(a) * np.sign(b) > 0
+    np.testing.assert_array_equal(ours[same], -np.minimum(np.abs(a), np.abs(b))[same])
+    assert (peer[same] >= 0).all() and same.any()
+
+
 RTAMT_FIXED = [
     # (our formula, the same in rtamt's own syntax, x, y): each line is exact on every sample.
     ("G[0,2](x > 0)", "always[0,2](x > 0)", None),
@@ -87,6 +122,12 @@ RTAMT_FIXED = [
     # The same formulas spelt naively differ (rtamt does not take x > 3 at the instant y > 0):
     ("(x > 3) U[0,2] (y > 0)", "(x > 3) until[0,2] (y > 0)", [-1.0, -1.0, 2.0, -1.0, 2.0, 3.0, 3.0, -1.0]),
     ("(x > 3) S[0,2] (y > 0)", "(x > 3) since[0,2] (y > 0)", [-1.0, -1.0, 2.0, -1.0, -1.0, -1.0, 3.0, 3.0]),
+    # Issue 13's operators, in rtamt's own spelling (prev/next: +inf past the trace in both).
+    ("prev(x > 2)", "prev(x > 2)", None),
+    ("next(x > 2)", "next(x > 2)", None),
+    ("rise(x > 2)", "rise(x > 2)", None),
+    ("fall(y > 0)", "fall(y > 0)", None),
+    ("sqrt(x) + pow(y, 2) > exp(y)", "sqrt(x) + pow(y, 2) > exp(y)", None),
     # rtamt's iff is -|a - b|, not min(max(-a, b), max(a, -b)):
     ("(x > 0) <-> (y > 0)", "(x > 0) iff (y > 0)", [-4.0, -2.0, -2.0, -2.0, -6.0, -10.0, -1.0, -7.0]),
 ]

@@ -15,7 +15,9 @@ from hypothesis import strategies as st  # noqa: E402
 from stl import syntax as S  # noqa: E402
 from stl.backends import torch as tb  # noqa: E402
 from stl.errors import STLError, TraceError, UnknownNameError  # noqa: E402
+from stl.parser import parse  # noqa: E402
 from tests.stl import reference  # noqa: E402
+from tests.stl.cases import CASES  # noqa: E402
 from tests.stl.strategies import formulas, traces  # noqa: E402
 
 try:
@@ -68,6 +70,38 @@ def test_exact_equals_reference(phi, trace):
     want = np.asarray(reference.robustness(phi, signals, time), dtype=np.float64)
     got = tb.robustness(phi, _t(signals), time).numpy()
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, err_msg=str(phi))
+
+
+@settings(deadline=None, suppress_health_check=list(HealthCheck), max_examples=60)
+@given(formulas(max_leaves=5, extended=True), traces(max_len=12))
+def test_extended_operators_exact_and_sound_smooth(phi, trace):
+    """xor, prev, next, rise, fall and functions: exact = reference, smooth a lower bound."""
+    signals, time = trace
+    want = np.asarray(reference.robustness(phi, signals, time), dtype=np.float64)
+    got = tb.robustness(phi, _t(signals), time).numpy()
+    assert np.array_equal(np.isinf(got), np.isinf(want)), str(phi)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=str(phi))
+    smooth = tb.robustness(phi, _t(signals), time, semantics="smooth").numpy()
+    assert not np.isnan(smooth).any() and (smooth <= want + 1e-9).all(), str(phi)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_case(case):
+    """The hand-worked cases of tests/stl/cases.py, in float64."""
+    phi = parse(case.formula, case.params or None)
+    signals = {k: torch.tensor(v, dtype=torch.float64) for k, v in case.signals.items()}
+    got = tb.robustness(phi, signals, case.time, dt=case.dt).numpy()
+    np.testing.assert_array_equal(got, np.array(case.expected, dtype=np.float64))
+
+
+def test_function_domain_error_and_gradient():
+    x = torch.tensor([4.0, -1.0], dtype=torch.float64)
+    with pytest.raises(STLError, match=r"sqrt\(-1\) is undefined at sample 1"):
+        tb.robustness(S.Compare(">", S.Func("sqrt", S.Var("x")), S.Const(0.0)), {"x": x})
+    x = torch.tensor([4.0, 9.0], dtype=torch.float64, requires_grad=True)
+    phi = S.Compare(">", S.Func2("max", S.Func("sqrt", S.Var("x")), S.Const(2.5)), S.Const(0.0))
+    tb.robustness(phi, {"x": x}).sum().backward()
+    assert x.grad.tolist() == [0.0, 1 / 6]
 
 
 @pytest.mark.parametrize("interval", [S.Interval(0, 3), S.Interval(2, 40), S.Interval(1, math.inf)])

@@ -1,0 +1,45 @@
+"""Issue 13's operators in every evaluation mode: what each supports, and that they agree.
+
+Offline (NumPy, torch, the reference): every operator (``test_numpy_backend``,
+``test_torch_backend``, ``test_parser``, ``test_peers`` cover them there). Online
+(``stl.online``): ``xor`` and the functions; ``prev``/``next``/``rise``/``fall`` are refused
+with a clear error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+
+from stl import STLError, parse
+from stl import syntax as S
+from stl.online import Monitor
+from tests.stl.strategies import formulas, traces
+from tests.stl.test_online import SETTINGS, bounded, run_online
+
+
+def _pointwise_only(phi: S.Formula) -> bool:
+    return not any(isinstance(n, (S.Prev, S.Next, S.Rise, S.Fall)) for n in phi.walk())
+
+
+@SETTINGS
+@given(formulas(max_leaves=6, extended=True).filter(_pointwise_only), traces(max_len=25))
+def test_online_xor_and_functions_equal_offline(phi, trace):
+    phi = bounded(phi)
+    signals, time = trace
+    stamps, online = run_online(phi, signals, time, [3, 1, 4])
+    np.testing.assert_array_equal(stamps, time)
+    np.testing.assert_allclose(online, phi.robustness(signals, time), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("text", ["prev(x > 0)", "G[0,1](rise(x > 0))", "next(x > 0) & x > 1"])
+def test_online_refuses_steps(text):
+    with pytest.raises(STLError, match=r"online monitoring does not support (prev|next|rise)\(\.\.\.\)"):
+        Monitor(parse(text))
+
+
+def test_online_domain_error():
+    mon = Monitor(parse("sqrt(x) > 1"))
+    with pytest.raises(STLError, match=r"sqrt\(-1\) is undefined"):
+        mon.update([0.0, 1.0], {"x": [4.0, -1.0]})
