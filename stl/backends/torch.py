@@ -32,6 +32,7 @@ import torch
 from torch import Tensor
 
 from stl import syntax as S
+from stl._functions import UNDEFINED, domain_message
 from stl._names import did_you_mean
 from stl.backends import _torch_windows as W
 from stl.backends._dispatch import Rules
@@ -358,6 +359,58 @@ def _since_rule(ctx: _Context, node: S.Since, phi: Pair, psi: Pair) -> Pair:
 
     win = ctx.window(node.interval, True)
     return flip(_until(flip(phi), flip(psi), win.flipped(), ctx))
+
+
+_FUNCS = {
+    "sqrt": torch.sqrt, "exp": torch.exp, "log": torch.log, "pow": torch.pow,
+    "min": torch.minimum, "max": torch.maximum,
+}
+
+
+@RULES.rule(S.Func, S.Func2)
+def _func(ctx: _Context, node: S.Func | S.Func2, *args: Tensor) -> Tensor:
+    """A function of expressions; where it is undefined, the one message of ``stl._functions``.
+
+    The check costs one device-to-host sync per ``sqrt``/``log``/``pow`` node.
+    """
+    name = node.name
+    out = _FUNCS[name](*args)
+    if name in UNDEFINED:
+        bad = torch.isnan(out)
+        for a in args:
+            bad = bad & ~torch.isnan(a)
+        if bool(bad.any()):
+            k = int(torch.nonzero(bad.reshape(-1))[0])
+            values = tuple(float(torch.broadcast_to(a, out.shape).reshape(-1)[k]) for a in args)
+            i = k % out.shape[-1] if out.ndim else 0
+            raise STLError(domain_message(name, values, f"at sample {i}"))
+    return out
+
+
+def _step(offset: int):
+    """``prev`` (offset -1) / ``next`` (+1) of both tensors of a pair; ``+inf`` past the trace."""
+
+    def shift(x: Tensor) -> Tensor:
+        pad = x.new_full((*x.shape[:-1], 1), math.inf)
+        if offset < 0:
+            return torch.cat([pad, x[..., :-1]], -1)
+        return torch.cat([x[..., 1:], pad], -1)
+
+    def rule(ctx: _Context, node, p: Pair) -> Pair:
+        lo, up = p
+        return _same(shift(lo)) if lo is up else (shift(lo), shift(up))
+
+    return rule
+
+
+RULES.rule(S.Prev)(_step(-1))
+RULES.rule(S.Next)(_step(1))
+
+
+@RULES.rule(S.Derived, operands=False)
+def _derived(ctx: _Context, node: S.Derived) -> Pair:
+    # xor, rise, fall: their definition, evaluated with the same rules (and memo).
+    return RULES.evaluate(node.expand(), ctx, ctx.memo)
 
 
 def _neg(p: Pair) -> Pair:
