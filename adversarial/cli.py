@@ -2,8 +2,8 @@
 
 ``advtrain --plugin NAME [--spec FILE] [--iterations N] [--seed S] [--device D] [--dt DT]
 [--out DIR] [--resume DIR] [--set KEY=VALUE ...] [--system KEY=VALUE ...] [--config FILE.toml]
-[--list-plugins] [--check-plugin NAME] [--list-params]`` trains, evaluates and writes a run
-directory (default ``runs/<plugin>-<timestamp>/``)::
+[--list-plugins] [--check-plugin NAME] [--list-params] [--tensorboard DIR]`` trains, evaluates
+and writes a run directory (default ``runs/<plugin>-<timestamp>/``)::
 
     config.json     resolved hyperparameters, system parameters and dt, seed, versions,
                     command line, git commit
@@ -86,6 +86,8 @@ def _train_parser() -> argparse.ArgumentParser:
                    help="run the conformance check on plugin NAME (with --system, --dt) and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-eval", action="store_true", help="train only; evaluate later with adveval")
+    p.add_argument("--tensorboard", metavar="DIR", help="also log the training metrics for "
+                   "TensorBoard into DIR (needs the tensorboard extra)")
     p.add_argument("--debug", action="store_true",
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     return p
@@ -569,11 +571,16 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             trainer, _ = _open_run(run_dir, args.device, args.iterations)
         else:
             trainer, run_dir = _new_run(args, argv)
+        callbacks = []
+        if args.tensorboard:
+            from adversarial.tensorboard import TensorBoardLog
+
+            callbacks.append(TensorBoardLog(args.tensorboard))
     except (STLError, OSError) as err:
         return _fail("advtrain", err)
     _set_threads(trainer.config.threads)
     try:
-        result = trainer.train(progress=not args.no_progress)
+        result = trainer.train(progress=not args.no_progress, callbacks=callbacks)
     except TrainingError as err:  # diverged: exit 1
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1

@@ -5,7 +5,7 @@ then ``--set KEY=VALUE`` for every sampled value) and runs it through ``advtrain
 its run directory is exactly what ``advtrain`` writes, ``config.json`` records a command that
 reproduces it, and ``score.json`` holds its :class:`~adversarial.score.Score`.
 
-Every ``eval_every`` iterations it reports a progress score (:func:`~adversarial.score.progress_score`,
+Every ``eval_every`` iterations a training callback reports a progress score (:func:`~adversarial.score.progress_score`,
 on ``progress_states`` test states, the attacker not adapted) for early stopping; at the end, the
 score of the full evaluation with ``final = True``. A trial that Tune restarts (after ``--resume``)
 continues from its run directory's checkpoint. A failing trial writes its one-line error to
@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from adversarial.sweep.space import WEIGHT, setting_text
+from adversarial.training import Callback, Trainer
 
 __all__ = ["ERROR_FILE", "SEED", "TrialError", "TrialSetup", "run_trial", "trial_argv"]
 
@@ -84,6 +85,26 @@ def trial_argv(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path) -> l
     return argv
 
 
+class _ProgressReport(Callback):
+    """Every ``every`` iterations (not at the end: the final evaluation follows), report the
+    progress score to Tune, for early stopping."""
+
+    def __init__(self, every: int, states: int, report: Callable[[dict[str, Any]], None]) -> None:
+        self.every, self.states, self.report = every, states, report
+
+    def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:
+        from adversarial.score import progress_score
+
+        it = trainer.iteration
+        if self.every <= 0 or it % self.every or it >= trainer.config.iterations:
+            return
+        score = progress_score(trainer.system, trainer.spec, trainer.defender, trainer.attacker,
+                               trainer.config, self.states)
+        self.report({"iteration": it, "score": score.value, "tiebreak": score.tiebreak,
+                     "worst_environment": score.environment, "train_seconds": trainer.train_seconds,
+                     "train_satisfied": record["satisfied"], "final": False})
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
@@ -99,7 +120,7 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
         _train_parser,
     )
     from adversarial.registry import register
-    from adversarial.score import progress_score, read_score
+    from adversarial.score import read_score
     from adversarial.training import CHECKPOINT
 
     start = time.perf_counter()
@@ -112,16 +133,7 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
         argv = trial_argv(params, setup, run_dir)
         trainer, _ = _new_run(_train_parser().parse_args(argv), argv)
     _set_threads(trainer.config.threads)
-    total, every = trainer.config.iterations, setup.eval_every
-    while trainer.iteration < total:
-        until = total if every <= 0 else min(total, (trainer.iteration // every + 1) * every)
-        trainer.train(until=until)
-        if trainer.iteration < total:
-            score = progress_score(trainer.system, trainer.spec, trainer.defender, trainer.attacker,
-                                   trainer.config, setup.progress_states)
-            report({"iteration": trainer.iteration, "score": score.value,
-                    "tiebreak": score.tiebreak, "worst_environment": score.environment,
-                    "train_seconds": trainer.train_seconds, "final": False})
+    trainer.train(callbacks=[_ProgressReport(setup.eval_every, setup.progress_states, report)])
     score = read_score(run_dir) if restarted else None
     if score is None:  # else it was evaluated before an interruption: score.json comes last
         _evaluate_and_report(trainer, run_dir)
