@@ -24,7 +24,7 @@ from collections.abc import Iterable, Sequence
 from typing import NoReturn
 
 from stl import syntax as S
-from stl.errors import STLError, UnknownNameError
+from stl.errors import STLError, UnknownNameError, printable
 
 __all__ = [
     "KEYWORDS",
@@ -96,7 +96,7 @@ def listing(names: Sequence[str], limit: int = 20) -> str:
     """
     if not names:
         return "none"
-    return ", ".join(names[:limit]) + (", ..." if len(names) > limit else "")
+    return ", ".join(printable(n) for n in names[:limit]) + (", ..." if len(names) > limit else "")
 
 
 def unknown_name(

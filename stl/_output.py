@@ -83,13 +83,13 @@ def _same_file(a: os.stat_result, b: os.stat_result) -> bool:
 def check_output(
     path: str | os.PathLike[str], *, inputs: Iterable[str | os.PathLike[str]] = (), what: str = "output"
 ) -> Path:
-    """Refuse an output path that must not be replaced; returns the path to write.
+    """Refuse an output path that must not be written; returns the path to write.
 
-    The target may be a path that does not exist yet (its directory must) or a regular file
-    that is none of ``inputs``. A symbolic link to a regular file is followed: the file it points
-    to is what gets replaced, as ``open(path, "w")`` would do, and it must not be an input either.
-    A device, a FIFO, a socket or a directory is refused: replacing ``/dev/null`` or an fd link by
-    a regular file is never what was meant.
+    The target may be a path that does not exist yet (its directory must), a regular file
+    that is none of ``inputs``, or a character device or pipe (``/dev/stdout``, ``/dev/null``, a
+    shell's ``>(...)``), which is written in place, never replaced. A symbolic link is followed:
+    what it points to is what gets written, as ``open(path, "w")`` would do, and it must pass the
+    same checks. A directory, a block device or a socket is refused.
 
     Args:
         path: the output file.
@@ -97,7 +97,7 @@ def check_output(
         what: how the message names the output (``"--output"``).
 
     Returns:
-        the path to replace (symbolic links resolved).
+        the path to write (symbolic links resolved for regular files).
 
     Raises:
         OutputError: with a one-line message naming the path.
@@ -110,10 +110,10 @@ def check_output(
         Traceback (most recent call last):
           ...
         stl._output.OutputError: --output ...t.csv is an input of this run; write to another file
-        >>> check_output("/dev/null")
+        >>> check_output(d)
         Traceback (most recent call last):
           ...
-        stl._output.OutputError: output /dev/null is not a regular file; give a file name
+        stl._output.OutputError: output ... is a directory; give a file name
     """
     target = Path(path)
     shown = str(path)
@@ -134,7 +134,7 @@ def check_output(
     if st is not None:
         if stat.S_ISDIR(st.st_mode):
             raise OutputError(f"{what} {shown} is a directory; give a file name")
-        if not stat.S_ISREG(st.st_mode):
+        if not (stat.S_ISREG(st.st_mode) or _is_stream(st)):
             raise OutputError(f"{what} {shown} is not a regular file; give a file name")
         for source in inputs:
             try:
@@ -142,7 +142,14 @@ def check_output(
                     raise OutputError(f"{what} {shown} is an input of this run; write to another file")
             except OSError:
                 continue
-    return Path(os.path.realpath(target)) if st is not None else target
+    if st is not None and stat.S_ISREG(st.st_mode):
+        return Path(os.path.realpath(target))
+    return target
+
+
+def _is_stream(st: os.stat_result) -> bool:
+    """A character device or a pipe: written in place (a rename would replace the node)."""
+    return stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)
 
 
 def atomic_write(
@@ -154,10 +161,10 @@ def atomic_write(
 ) -> None:
     """Call ``write(tmp_path)`` on a new file next to ``path``, then rename it over ``path``.
 
-    :func:`check_output` runs first (so an input, a device or a directory is never replaced; a
-    symbolic link's target is replaced, the link kept). The new file gets ``0666 & ~umask``;
-    an existing file keeps its mode. On any failure the temporary file is removed and ``path``
-    is left as it was.
+    :func:`check_output` runs first (so an input or a directory is never replaced; a symbolic
+    link's target is replaced, the link kept). The new file gets ``0666 & ~umask``; an existing
+    file keeps its mode. On any failure the temporary file is removed and ``path`` is left as it
+    was. A character device or a pipe (``/dev/stdout``) is written directly, never replaced.
 
     Args:
         path: the output file.
@@ -178,9 +185,13 @@ def atomic_write(
     """
     target = check_output(path, inputs=inputs, what=what)
     try:
-        mode = stat.S_IMODE(os.stat(target).st_mode)
+        st: os.stat_result | None = os.stat(target)
     except FileNotFoundError:
-        mode = 0o666 & ~_umask()
+        st = None
+    if st is not None and _is_stream(st):
+        write(str(target))
+        return
+    mode = 0o666 & ~_umask() if st is None else stat.S_IMODE(st.st_mode)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     try:

@@ -8,22 +8,76 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from stl import syntax as S
 from stl._output import atomic_write, short
+from stl.errors import STLError
 
 if TYPE_CHECKING:  # pragma: no cover
     from stl.traces import Trace
 
-__all__ = ["plot_check"]
+__all__ = ["check_options", "plot_check"]
 
 _OK = "#2a9d5c"
 _BAD = "#d62728"
 _LINE = "#1f4e79"
 _LIMIT = "#7f7f7f"
+
+
+def _format(path: str) -> str:
+    """The file format a plot path asks for (its suffix; ``png`` without one)."""
+    return Path(path).suffix[1:].lower() or "png"
+
+
+def check_options(path: str, units: Mapping[str, str]) -> None:
+    """Refuse, before any work, a plot format matplotlib cannot write and unit labels it
+    cannot draw (a ``$...$`` that is not valid mathtext).
+
+    Raises:
+        STLError: naming the option and what would be accepted.
+
+    Example:
+        >>> check_options("p.xyz", {})
+        Traceback (most recent call last):
+          ...
+        stl.errors.STLError: --plot p.xyz: matplotlib cannot write '.xyz' files; use one of .eps, .pdf, .png, .ps, .svg (or another matplotlib format)
+        >>> check_options("p.png", {"d": "$m^$"})
+        Traceback (most recent call last):
+          ...
+        stl.errors.STLError: --unit d: cannot draw the label '$m^$' (not valid mathtext: Expected ...)
+    """
+    from matplotlib import cbook
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.mathtext import MathTextParser
+
+    fmt = _format(path)
+    supported = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    if fmt not in supported:
+        common = ", ".join(f".{f}" for f in ("eps", "pdf", "png", "ps", "svg"))
+        raise STLError(
+            f"--plot {path}: matplotlib cannot write '.{fmt}' files; use one of {common} "
+            "(or another matplotlib format)"
+        )
+    parser = MathTextParser("path")
+    for name, unit in units.items():
+        if not cbook.is_math_text(unit):
+            continue
+        try:
+            parser.parse(unit)
+        except ValueError as err:
+            # The last line says what was expected; keep it short, the label is in the message.
+            reason = str(err).strip().splitlines()[-1] if str(err).strip() else "parse error"
+            reason = reason.split("Exception: ", 1)[-1]
+            reason = reason if len(reason) <= 80 else reason[:77] + "..."
+            raise STLError(
+                f"--unit {name}: cannot draw the label {unit!r} (not valid mathtext: {reason}; "
+                "write a literal dollar sign as \\$)"
+            ) from None
 
 
 def plot_check(
@@ -33,6 +87,7 @@ def plot_check(
     *,
     units: Mapping[str, str] | None = None,
     time_label: str = "time",
+    inputs: Sequence[str] = (),
 ) -> None:
     """Draw the signals the requirements use and each robustness signal; save atomically.
 
@@ -47,6 +102,7 @@ def plot_check(
         results: ``(name, formula, robustness [T])`` for each requirement.
         units: optional unit per signal name (and for ``"time"``), shown in the axis labels.
         time_label: the name of the time axis.
+        inputs: files the plot must not overwrite (see :func:`stl._output.atomic_write`).
 
     Example:
         >>> import os, tempfile
@@ -113,13 +169,15 @@ def plot_check(
     for ax in axes:
         ax.grid(True, alpha=0.3, lw=0.6)
         ax.margins(x=0)
-    axes[-1].set_xlabel(_label(time_label, units.get("time")))
-    fig.suptitle(f"stl check  {trace.source}  ({len(trace)} samples)", x=0.01, ha="left",
+    # Names from the trace are plain text; only a unit given with --unit may be mathtext.
+    axes[-1].set_xlabel(_label(time_label.replace("$", r"\$"), units.get("time")))
+    fig.suptitle(f"stl check  {trace.source}  ({len(trace)} samples)", x=0.01, ha="left", parse_math=False,
                  fontsize=11, fontweight="bold")
 
-    fmt = path.rsplit(".", 1)[-1].lower() if "." in path else "png"
+    fmt = _format(path)
     try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110), what="--plot")
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110), inputs=inputs,
+                     what="--plot")
     finally:
         plt.close(fig)
 

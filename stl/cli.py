@@ -39,6 +39,7 @@ import json
 import math
 import os
 import re
+import stat
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -47,10 +48,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, guarded
 from stl._names import KEYWORDS, check_signals, did_you_mean
-from stl._output import atomic_write
+from stl._output import atomic_write, check_output
 from stl._output import short as _num
-from stl.errors import SpecError, STLError, UnknownNameError
+from stl.errors import SpecError, STLError, UnknownNameError, printable
 
 if TYPE_CHECKING:  # pragma: no cover
     from stl.syntax import Formula
@@ -126,23 +128,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:  # argparse has printed usage or help already
-        return int(exc.code) if isinstance(exc.code, int) else 2
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    inputs = [getattr(args, "spec", ""), getattr(args, "trace", "")]
+    return guarded(_PROG, lambda: _run(parser, args), inputs=inputs, debug=args.debug)
+
+
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """The command, with bad input turned into its one-line message and status 2."""
     try:
         return int(args.func(args))
     except STLError as err:
         _print_error(err)
-        return 2
+        return EXIT_BAD_INPUT
     except _UsageError as err:
         parser.print_usage(sys.stderr)
         print(f"{_PROG}: error: {err}", file=sys.stderr)
-        return 2
-    except OSError as err:
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        raise  # guarded() ends quietly, as any command in a pipe
+    except OSError as err:  # the file system refused (disk full, permission): not a bug
         where = f"{err.filename}: " if getattr(err, "filename", None) else ""
         print(f"{_PROG}: error: {where}{err.strerror or err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{_PROG}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_BAD_INPUT
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -150,6 +157,10 @@ def _build_parser() -> argparse.ArgumentParser:
         prog=_PROG,
         description="Signal Temporal Logic: check recorded traces against formulas and specs.",
     )
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help=f"show the traceback of an internal error (or set {DEBUG_ENV}=1)")
+    parser.add_argument("--debug", action="store_true", default=False, help=argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     def add_params(p: argparse.ArgumentParser) -> None:
@@ -165,9 +176,9 @@ def _build_parser() -> argparse.ArgumentParser:
         )
 
     check = sub.add_parser(
-        "check", help="check a trace against a formula or spec",
+        "check", parents=[debug], help="check a trace against a formula or spec",
         description="Check a trace against each requirement of a spec (or one formula). "
-        "Exit status 0: all satisfied, 1: some violated, 2: bad input.",
+        "Exit status 0: all satisfied, 1: some violated, 2: bad input, 3: internal error.",
     )
     add_spec(check)
     check.add_argument("trace", metavar="TRACE",
@@ -190,21 +201,28 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="unit of a signal (or of time) for the plot's labels, e.g. d=m")
     check.set_defaults(func=_cmd_check)
 
-    show = sub.add_parser("print", help="print the canonical form of a formula or spec")
+    show = sub.add_parser("print", parents=[debug], help="print the canonical form of a formula or spec")
     add_spec(show)
     add_params(show)
     show.set_defaults(func=_cmd_print)
 
-    signals = sub.add_parser("signals", help="list the signals a formula or spec uses")
+    signals = sub.add_parser("signals", parents=[debug], help="list the signals a formula or spec uses")
     add_spec(signals)
     add_params(signals)
     signals.set_defaults(func=_cmd_signals)
     return parser
 
 
+def _ascii_float(text: str) -> float:
+    """``float(text)`` for plain ASCII numbers only (Python also reads '１' and '1_0')."""
+    if not text.isascii() or "_" in text:
+        raise ValueError(text)
+    return float(text)
+
+
 def _positive_float(text: str) -> float:
     try:
-        value = float(text)
+        value = _ascii_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
@@ -221,7 +239,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from stl.traces import read_trace
 
     loaded = _load(args.spec, _parse_params(args.param))
-    _parse_units(args.unit)  # a usage error before any work
+    units = _parse_units(args.unit)
+    # Output problems are found before any work: never a long check lost to a typo.
+    inputs = [p for p in ([] if loaded.inline else [loaded.source]) + [args.trace] if p != "-"]
+    _check_outputs(args, units, inputs)
     trace = read_trace(args.trace, format=args.format, time_column=args.time_column, dt=args.dt)
     for req in loaded.requirements:
         _check_signals(req.formula, trace.names, loaded)
@@ -231,15 +252,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
         for req in loaded.requirements
     ]
     if args.output:
-        _write_robustness(args.output, trace, results)
+        _write_robustness(args.output, trace, results, inputs)
     if args.plot:
         from stl import _plot  # matplotlib is slow to import: only when asked
 
         _plot.plot_check(
             args.plot, trace,
             [(r.requirement.name, r.requirement.formula, r.robustness) for r in results],
-            units=_parse_units(args.unit),
+            units=units,
             time_label=args.time_column if args.dt is None else "time",
+            inputs=inputs,
         )
     satisfied = all(r.satisfied for r in results)
     if args.json:
@@ -247,6 +269,20 @@ def _cmd_check(args: argparse.Namespace) -> int:
     else:
         print(_table(loaded, trace, results, color=_use_color(sys.stdout)))
     return 0 if satisfied else 1
+
+
+def _check_outputs(args: argparse.Namespace, units: dict[str, str], inputs: list[str]) -> None:
+    """Refuse bad ``--output`` / ``--plot`` paths, plot formats and unit labels up front."""
+    targets = []
+    for what, path in (("--output", args.output), ("--plot", args.plot)):
+        if path:
+            targets.append(check_output(path, inputs=inputs, what=what))
+    if len(targets) == 2 and os.path.abspath(targets[0]) == os.path.abspath(targets[1]):
+        raise _UsageError("--output and --plot name the same file")
+    if args.plot:
+        from stl import _plot
+
+        _plot.check_options(args.plot, units)
 
 
 def _cmd_print(args: argparse.Namespace) -> int:
@@ -281,7 +317,7 @@ def _parse_params(items: Sequence[str]) -> dict[str, float]:
         if name in KEYWORDS:
             raise _UsageError(f"-p {name}: {name!r} is a reserved keyword of the STL language, not a parameter")
         try:
-            params[name] = float(value)
+            params[name] = _ascii_float(value)
         except ValueError:
             raise _UsageError(f"-p {name}: expected a number, got {value!r}") from None
         if math.isnan(params[name]):
@@ -301,14 +337,24 @@ def _parse_units(items: Sequence[str]) -> dict[str, str]:
 
 def _load(arg: str, params: dict[str, float]) -> _Loaded:
     """A spec file if ``arg`` names an existing file, else an inline formula."""
-    path = Path(arg)
-    if path.is_file():
-        return _load_spec(path, params)
-    if path.is_dir():
+    kind = _file_kind(arg)
+    if kind == "file":
+        return _load_spec(Path(arg), params)
+    if kind == "dir":
         raise SpecError("is a directory, not a spec file or a formula", source=arg)
     if _SPEC_PATH_RE.fullmatch(arg):  # no formula looks like 'name.stl'
         raise SpecError("no such spec file", source=arg)
     return _load_formula(arg, params)
+
+
+def _file_kind(arg: str) -> str | None:
+    """``"file"``, ``"dir"`` or ``None`` (nothing there, or text that cannot be a path at all:
+    a formula longer than a file name may be, one with a NUL character...)."""
+    try:
+        st = os.stat(arg)
+    except (OSError, ValueError):
+        return None
+    return "dir" if stat.S_ISDIR(st.st_mode) else "file"
 
 
 def _load_spec(path: Path, params: dict[str, float]) -> _Loaded:
@@ -433,7 +479,7 @@ def _table(loaded: _Loaded, trace: Trace, results: Sequence[_Result], *, color: 
     nsat = sum(r.satisfied for r in results)
     span = f"t = {_num(float(trace.time[0]))} .. {_num(float(trace.time[-1]))}"
     lines = [
-        f"{trace.source}: {len(trace)} samples, {span}",
+        f"{printable(trace.source)}: {len(trace)} samples, {span}",
         "",
         fmt(head),
         "  ".join("-" * w for w in widths),
@@ -451,7 +497,9 @@ def _table(loaded: _Loaded, trace: Trace, results: Sequence[_Result], *, color: 
     return "\n".join(lines)
 
 
-def _write_robustness(path: str, trace: Trace, results: Sequence[_Result]) -> None:
+def _write_robustness(
+    path: str, trace: Trace, results: Sequence[_Result], inputs: Sequence[str]
+) -> None:
     """Write ``time`` and one robustness column per requirement, atomically."""
     names = [r.requirement.name for r in results]
     table = np.column_stack([trace.time, *(r.robustness for r in results)])
@@ -461,7 +509,7 @@ def _write_robustness(path: str, trace: Trace, results: Sequence[_Result]) -> No
             f.write(",".join(["time", *names]) + "\n")
             np.savetxt(f, table, delimiter=",", fmt="%.12g")
 
-    atomic_write(path, write, what="--output")
+    atomic_write(path, write, inputs=inputs, what="--output")
 
 
 def _print_error(err: STLError) -> None:

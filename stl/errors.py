@@ -61,7 +61,7 @@ class STLError(Exception):
 
     def __str__(self) -> str:
         loc = self.location
-        return f"{loc}: {self.message}" if loc else self.message
+        return printable(f"{loc}: {self.message}" if loc else self.message)
 
     def context(self) -> str:
         """The offending line followed by a caret under the offending column ('' if unknown)."""
@@ -75,6 +75,21 @@ class STLError(Exception):
         # Keep tabs so the caret lines up under the same glyph.
         pad = "".join(ch if ch == "\t" else " " for ch in src[: col - 1])
         return f"{src}\n{pad}^"
+
+
+def printable(text: str) -> str:
+    r"""``text`` with every non-printable character escaped (``ESC`` becomes ``\x1b``).
+
+    Messages echo names from files (a CSV header, a file name); a control character in one must
+    not reach the terminal as such.
+
+    Example:
+        >>> print(printable("col\x1b[2J"), printable("ρ ≥ 0"))
+        col\x1b[2J ρ ≥ 0
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class STLSyntaxError(STLError):

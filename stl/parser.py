@@ -186,6 +186,18 @@ def _build(
         if isinstance(err.orig_exc, STLError):
             raise err.orig_exc from None
         raise
+    if isinstance(node, S.Node):
+        depth = node.nesting
+        if depth > S.MAX_NESTING:
+            span = node.span
+            raise STLSyntaxError(
+                f"formula nested too deeply: {depth} levels, at most {S.MAX_NESTING} "
+                "(flat chains such as 'a & b & c' do not count)",
+                source=source,
+                line=span.line if span else None,
+                column=span.column if span else None,
+                text=text,
+            )
     if expect == "formula":
         return builder.formula(node, role)
     if expect == "expression":
@@ -389,32 +401,36 @@ class _Builder(Transformer_NonRecursive):
         return S.Interval(lo, hi)
 
     def constant(self, node: S.Expr, what: str) -> float:
-        """Value of an expression made of numbers and parameters only."""
-        if isinstance(node, S.Const):
-            return node.value
-        if isinstance(node, S.Neg):
-            return -self.constant(node.arg, what)
-        if isinstance(node, S.Abs):
-            return abs(self.constant(node.arg, what))
-        if isinstance(node, S.BinOp):
-            left, right = self.constant(node.left, what), self.constant(node.right, what)
-            if node.op == "/" and right == 0:
-                raise self._error(f"division by zero in {what}", node.span)
-            value = {"+": left + right, "-": left - right, "*": left * right}.get(node.op)
-            value = left / right if value is None else value
-            if math.isnan(value):
-                raise self._error(f"{what} is not a number (nan)", node.span)
-            return value
-        assert isinstance(node, S.Var)
-        known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
-        raise self._error(
-            f"{what} must be made of numbers and parameters, but '{node.name}' is not a parameter"
-            + did_you_mean(node.name, known),
-            node.span,
-            UnknownNameError,
-            name=node.name,
-            known=known,
-        )
+        """Value of an expression made of numbers and parameters only (folded, no recursion)."""
+
+        def value(n: S.Node, kids: tuple[float, ...]) -> float:
+            if isinstance(n, S.Const):
+                return n.value
+            if isinstance(n, S.Neg):
+                return -kids[0]
+            if isinstance(n, S.Abs):
+                return abs(kids[0])
+            if isinstance(n, S.BinOp):
+                left, right = kids
+                if n.op == "/" and right == 0:
+                    raise self._error(f"division by zero in {what}", n.span)
+                out = {"+": left + right, "-": left - right, "*": left * right}.get(n.op)
+                out = left / right if out is None else out
+                if math.isnan(out):
+                    raise self._error(f"{what} is not a number (nan)", n.span)
+                return out
+            assert isinstance(n, S.Var)
+            known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
+            raise self._error(
+                f"{what} must be made of numbers and parameters, but '{n.name}' is not a parameter"
+                + did_you_mean(n.name, known),
+                n.span,
+                UnknownNameError,
+                name=n.name,
+                known=known,
+            )
+
+        return node.fold(value)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -89,11 +89,13 @@ class Interval:
 
 
 MAX_NESTING = 2000
-"""The deepest nesting a formula may have (see :attr:`Node.nesting`); flat chains do not count.
+"""The deepest nesting the parser accepts (see :attr:`Node.nesting`); flat chains do not count.
 
-Every operation of the package (parsing, printing, horizons, both backends) walks trees without
-recursion, so the limit is not Python's recursion limit; it keeps formulas within what a
-person writes by a wide margin, and what any recursive code of a user could walk."""
+Nothing in the package needs the limit: parsing, printing, horizons, equality, hashing and both
+backends walk trees without recursion, at any depth. It bounds the input, far beyond what a
+person writes, so that what code outside the package may walk recursively (``copy``,
+``pickle``, a user's visitor) stays bounded, and deeper input gets a clear error instead of
+running out of memory or time."""
 
 _Piece = Any  # str | tuple[Node, int]: literal text, or a child and the precedence it needs
 

@@ -31,6 +31,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from stl._names import listing
 from stl._output import short
 from stl.errors import TraceError
 
@@ -76,7 +77,8 @@ class Trace:
     @property
     def duration(self) -> float:
         """``time[-1] - time[0]`` (0 for a one-sample trace)."""
-        return float(self.time[-1] - self.time[0])
+        with np.errstate(over="ignore"):  # stamps of +-1e308: inf, as the real span is too
+            return float(self.time[-1] - self.time[0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -206,7 +208,7 @@ def read_csv(
 
 def _no_time_column(time_column: str, names: list[str], source: str, line: int | None = None):
     return TraceError(
-        f"no column named {time_column!r} (columns: {', '.join(names)}); "
+        f"no column named {time_column!r} (columns: {listing(names)}); "
         "name the time column with --time-column or give the sampling period with --dt",
         source=source,
         line=line,
@@ -320,16 +322,38 @@ def _parse_body(
         raise TraceError("no data rows after the header", source=source, line=header_line)
     from stl import _arrow
 
-    columns = _arrow.csv_columns(body, end, ncols)
+    # A field of blanks is an empty value, but NumPy's bulk parser reads it as -1.
+    blank = _has_blank_field(body, end)
+    columns = None if blank else _arrow.csv_columns(body, end, ncols)
     if columns is None:
         body = body[:end]
-        values = _parse_body_fast(body, ncols)
+        values = None if blank else _parse_body_fast(body, ncols)
         if values is None:
             values, lines = _parse_body_slow(body, ncols, names, header_line + 1, source)
             return [values[:, c] for c in range(ncols)], lines
         columns = [values[:, c] for c in range(ncols)]
     nrows = columns[0].shape[0]
     return columns, np.arange(header_line + 1, header_line + 1 + nrows)
+
+
+def _has_blank_field(body: bytes, end: int) -> bool:
+    """True if some field of ``body[:end]`` is made of spaces and tabs only.
+
+    O(number of blanks): bodies without any (the usual case) cost one scan; otherwise each
+    run of blanks is checked for a separator (or the body's edge) on both sides.
+    """
+    if body.find(b" ", 0, end) < 0 and body.find(b"\t", 0, end) < 0:
+        return False
+    buf = np.frombuffer(body, dtype=np.uint8, count=end)
+    ws = np.flatnonzero((buf == ord(" ")) | (buf == ord("\t")))
+    first = np.concatenate(([True], np.diff(ws) != 1))  # each run of blanks, its first and
+    last = np.concatenate((np.diff(ws) != 1, [True]))  # last byte
+    starts, stops = ws[first], ws[last]
+    sep = np.zeros(256, dtype=bool)
+    sep[[ord(","), ord("\n")]] = True
+    before = np.where(starts > 0, sep[buf[np.maximum(starts - 1, 0)]], True)
+    after = np.where(stops < end - 1, sep[buf[np.minimum(stops + 1, end - 1)]], True)
+    return bool(np.any(before & after))
 
 
 def _parse_body_fast(body: bytes, ncols: int) -> np.ndarray | None:
@@ -389,11 +413,14 @@ def _parse_body_slow(
             if not text:
                 raise TraceError(f"column {names[col - 1]!r}: empty value", **where)
             try:
-                if "_" in text:
+                if "_" in text or not text.isascii():  # float() also reads '1_0' and '１'
                     raise ValueError(text)
                 value = float(text)
             except ValueError:
-                raise TraceError(f"column {names[col - 1]!r}: {text!r} is not a number", **where) from None
+                hint = "" if text.isascii() else " (numbers are written with ASCII digits)"
+                raise TraceError(
+                    f"column {names[col - 1]!r}: {text!r} is not a number{hint}", **where
+                ) from None
             if not math.isfinite(value):
                 raise TraceError(
                     f"column {names[col - 1]!r}: {text!r} is not a finite number", **where
@@ -421,11 +448,19 @@ def _make_trace(
         if name != time_column
     }
     if dt is not None:
-        time = np.arange(nrows, dtype=np.float64) * float(dt)
+        with np.errstate(over="ignore"):
+            time = np.arange(nrows, dtype=np.float64) * float(dt)
+        if not math.isfinite(time[-1]):
+            raise TraceError(
+                f"the sampling period dt = {dt!r} over {nrows} samples puts the last time stamp "
+                "beyond the largest float; rescale time",
+                source=source,
+            )
     else:
         tcol = names.index(time_column)
         time = np.ascontiguousarray(columns[tcol])
-        bad = np.flatnonzero(np.diff(time) <= 0)
+        with np.errstate(over="ignore"):  # +-1e308 stamps: the difference is inf, still > 0
+            bad = np.flatnonzero(np.diff(time) <= 0)
         if bad.size:
             k = int(bad[0]) + 1
             message = (
@@ -502,7 +537,8 @@ def trace_from_arrays(
         t = _as_series("time", time, source)
         if t.shape[0] != nrows:
             raise TraceError(f"time has {t.shape[0]} samples but the signals have {nrows}", source=source)
-        bad = np.flatnonzero(np.diff(t) <= 0)
+        with np.errstate(over="ignore"):
+            bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             k = int(bad[0]) + 1
             raise TraceError(

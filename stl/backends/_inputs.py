@@ -116,6 +116,11 @@ def check_time(time: Any, dt: float | None, n: int | None) -> tuple[np.ndarray |
             raise TraceError(f"dt must be a positive number, got {dt!r}") from None
         if not (math.isfinite(step) and step > 0):
             raise TraceError(f"dt must be a positive number, got {dt!r}")
+        if n is not None and n > 1 and not math.isfinite(step * (n - 1)):
+            raise TraceError(
+                f"dt = {step!r} over {n} samples puts the last time stamp beyond the largest "
+                "float; rescale time"
+            )
         return None, step
     try:
         t = np.asarray(time, dtype=np.float64)
@@ -128,7 +133,14 @@ def check_time(time: Any, dt: float | None, n: int | None) -> tuple[np.ndarray |
     bad = ~np.isfinite(t)
     if bad.any():
         raise TraceError(f"time stamps must be finite (first bad one at sample {int(np.flatnonzero(bad)[0])})")
-    steps = np.diff(t)
+    with np.errstate(over="ignore"):
+        steps = np.diff(t)
+        span = t[-1] - t[0] if len(t) else 0.0
+    if not math.isfinite(span):
+        raise TraceError(
+            f"time stamps from {float(t[0])!r} to {float(t[-1])!r} span more than the largest "
+            "float: window arithmetic would overflow; shift or rescale time"
+        )
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0])
         raise TraceError(

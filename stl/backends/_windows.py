@@ -176,8 +176,8 @@ def sample_window(time: np.ndarray, a: float, b: float, past: bool) -> tuple[int
         return None
     eps = time_tolerance(time)
     dt = (float(time[-1]) - float(time[0])) / (n - 1)
-    ka = _clip_int(math.ceil((a - eps) / dt), 0, n)
-    kb = n - 1 if math.isinf(b) else _clip_int(math.floor((b + eps) / dt), -1, n - 1)
+    ka = _clip_int((a - eps) / dt, 0, n, math.ceil)
+    kb = n - 1 if math.isinf(b) else _clip_int((b + eps) / dt, -1, n - 1, math.floor)
     low, high = _targets(time, a, b, past, eps)
     ok = _check_side(time, low, kb if past else ka, past, lower=True)
     ok = ok and _check_side(time, high, ka if past else kb, past, lower=False)
@@ -223,8 +223,8 @@ def uniform_window(n: int, dt: float, a: float, b: float, past: bool) -> tuple[i
     # fl((n - 1) * dt) may differ from the stamps' own estimate of dt by round-off: same guess
     # as sample_window, from the same float operations.
     step = t_last / (n - 1)
-    ka = _clip_int(math.ceil((a - eps) / step), 0, n)
-    kb = n - 1 if math.isinf(b) else _clip_int(math.floor((b + eps) / step), -1, n - 1)
+    ka = _clip_int((a - eps) / step, 0, n, math.ceil)
+    kb = n - 1 if math.isinf(b) else _clip_int((b + eps) / step, -1, n - 1, math.floor)
     finite_b = 0.0 if math.isinf(b) else abs(b)
     margin = 16 * 2.0**-53 * (t_last + dt + abs(a) + finite_b + eps) + 4 * 2.0**-1074
 
@@ -248,8 +248,10 @@ def uniform_window(n: int, dt: float, a: float, b: float, past: bool) -> tuple[i
     return sample_window(np.arange(n, dtype=np.float64) * dt, a, b, past)
 
 
-def _clip_int(value: float, lo: int, hi: int) -> int:
-    return int(min(max(value, lo), hi))
+def _clip_int(value: float, lo: int, hi: int, rounding) -> int:
+    """``rounding(value)`` clipped to ``[lo, hi]``; clipped first, so that a ratio that
+    overflowed to ``inf`` (a window far longer than the trace) is just "the whole trace"."""
+    return int(rounding(min(max(value, lo), hi)))
 
 
 def _check_side(time, target, k: int, past: bool, lower: bool) -> bool:
