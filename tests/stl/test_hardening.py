@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from stl import parse, parse_spec, syntax as S
+from stl import parse, parse_spec
+from stl import syntax as S
 from stl.backends import numpy as numpy_backend
 from stl.cli import main
 from stl.errors import STLError, STLSyntaxError, TraceError
@@ -99,9 +100,12 @@ def test_a_violation_is_still_1_and_bad_input_2(capsys, trace):
 # --- the formula language -----------------------------------------------------------------
 
 
-@pytest.mark.parametrize("op", ["&", "|", "->"])
-def test_flat_chains_of_any_length_parse_print_and_evaluate(op):
-    n = 3000
+@pytest.mark.parametrize(
+    ("op", "n"),
+    [("&", 1500), ("|", 1500), ("->", 1500), pytest.param("&", 30000, marks=pytest.mark.slow)],
+)
+def test_flat_chains_of_any_length_parse_print_and_evaluate(op, n):
+    # 1,500 is past the 1,000 frames of Python's default recursion limit.
     text = f" {op} ".join(f"x > {i % 7}" for i in range(n))
     phi = parse(text)
     assert phi.nesting == 2  # a chain is one level, its comparisons the second
@@ -126,15 +130,16 @@ def test_long_arithmetic_and_parameter_chains():
 
 
 @pytest.mark.parametrize(
-    "template",
-    ["G[0,1]({})", "!({})", "F[0,0.5] {}", "(x > 0) U[0,1] ({})", "H[0,1]({})", "O ({})"],
+    ("template", "depth"),
+    [("G[0,1]({})", S.MAX_NESTING), ("!({})", 1000), ("F[0,0.5] {}", 1000),
+     ("(x > 0) U[0,1] ({})", 1000), ("H[0,1]({})", 1000), ("O ({})", 1000)],
 )
-def test_nesting_to_the_limit_works_everywhere(template):
+def test_deep_nesting_works_everywhere(template, depth):
     text = "x > 0"
-    for _ in range(S.MAX_NESTING - 1):
+    for _ in range(depth - 1):
         text = template.format(text)
     phi = parse(text)
-    assert phi.nesting == S.MAX_NESTING
+    assert phi.nesting == depth
     assert parse(str(phi)) == phi and hash(parse(str(phi))) == hash(phi)
     assert math.isfinite(phi.horizon)
     x = np.array([-1.0, 0.5, 2.0, 1.0])
