@@ -35,11 +35,12 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_scalar
+from stl._names import check_signals
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
-from stl.spec import check_signals
 
-__all__ = ["Chunk", "Monitor"]
+__all__ = ["Chunk", "Monitor", "Prepared"]
 
 _INF = math.inf
 _TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
@@ -88,6 +89,18 @@ class Chunk:
         return f"Chunk({self.pairs()!r})"
 
 
+class Prepared:
+    """A block checked by :meth:`Monitor.prepare`, to be fed with :meth:`Monitor.commit`."""
+
+    __slots__ = ("count", "monitor", "times", "values")
+
+    def __init__(self, monitor: Monitor, count: int, times: list[float], values: list[Any]) -> None:
+        self.monitor = monitor
+        self.count = count
+        self.times = times
+        self.values = values
+
+
 class Monitor:
     """An online monitor of one formula.
 
@@ -112,6 +125,7 @@ class Monitor:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
         _refuse_unbounded(formula)
+        _refuse_steps(formula)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
@@ -129,6 +143,8 @@ class Monitor:
     # -- building --------------------------------------------------------------------------
 
     def _build(self, node: S.Formula) -> _Node:
+        if isinstance(node, S.Derived):  # xor: its definition
+            return self._build(node.expand())
         if not any(isinstance(n, _TEMPORAL) for n in node.walk()):
             leaf = _Leaf(_formula_column(node))
             self._leaves.append(leaf)
@@ -173,17 +189,33 @@ class Monitor:
                 boundary already decided (see ``docs/online.md``); or the stream is finished.
                 A block refused for bad input changes nothing: the stream can go on.
         """
+        return self.commit(self.prepare(time, signals))
+
+    def prepare(self, time: Any, signals: Mapping[str, Any]) -> Prepared:
+        """The checks and pointwise work of :meth:`update`, without changing the monitor.
+
+        ``update(time, signals)`` is ``commit(prepare(time, signals))``; a caller that feeds the
+        same rows to several monitors prepares all of them first, so that a row refused by one
+        (a NaN robustness) is refused by all. Raises as :meth:`update`.
+        """
         if self._finished:
             raise TraceError("the monitor is finished: build a new Monitor for a new stream")
         times, columns = self._read(time, signals)
         n = len(times)
-        if not n:
+        # One sample is a column of floats, which the column functions treat as constants.
+        values = [leaf.column(columns, n) for leaf in self._leaves] if n else []
+        return Prepared(self, self._clock.count, times, values)
+
+    def commit(self, prepared: Prepared) -> Chunk:
+        """Feed a block checked by :meth:`prepare` (on this monitor, with nothing fed since)."""
+        if prepared.monitor is not self or prepared.count != self._clock.count or self._finished:
+            raise STLError("commit() takes the result of this monitor's last prepare()")
+        times = prepared.times
+        if not times:
             return Chunk([], [])
-        # Everything that can reject the block runs before any state changes. One sample is a
-        # column of floats, which the column functions treat as constants: no lists at all.
-        values = [leaf.column(columns, n) for leaf in self._leaves]
+        n = len(times)
         self._clock.append(times)
-        for leaf, out in zip(self._leaves, values):
+        for leaf, out in zip(self._leaves, prepared.values):
             leaf.feed(out, n)
         return self._advance(False)
 
@@ -263,6 +295,15 @@ class Monitor:
                 raise TraceError(f"signal {name!r} has {len(col)} samples but time has {n}")
             columns[name] = col[0] if n == 1 else col
         return times, columns
+
+
+def _refuse_steps(formula: S.Formula) -> None:
+    for node in formula.walk():
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):
+            raise STLError(
+                f"online monitoring does not support {str(node).split('(')[0]}(...) yet "
+                f"(in '{node}'): evaluate the whole trace offline (stl check)"
+            )
 
 
 def _refuse_unbounded(formula: S.Formula) -> None:
@@ -463,6 +504,12 @@ def _expr_column(e: S.Expr) -> Column:
         return _lift1(abs, _expr_column(e.arg))
     if isinstance(e, S.BinOp):
         return _lift(_ARITH[e.op], _expr_column(e.left), _expr_column(e.right))
+    if isinstance(e, S.Func):
+        name = e.name
+        return _lift1(lambda a: apply_scalar(name, a), _expr_column(e.arg))
+    if isinstance(e, S.Func2):
+        name = e.name
+        return _lift(lambda a, b: apply_scalar(name, a, b), _expr_column(e.left), _expr_column(e.right))
     raise STLError(f"online monitoring cannot evaluate {type(e).__name__}")
 
 
@@ -503,6 +550,8 @@ def _formula_column(f: S.Formula) -> Column:
         return _lift1(_neg1, _formula_column(f.arg))
     if isinstance(f, (S.And, S.Or, S.Implies, S.Iff)):
         return _lift(_BOOL2[type(f)], _formula_column(f.left), _formula_column(f.right))
+    if isinstance(f, S.Derived):
+        return _formula_column(f.expand())
     raise STLError(f"online monitoring cannot evaluate {type(f).__name__}")
 
 

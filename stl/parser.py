@@ -34,6 +34,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from stl import syntax as S
+from stl._functions import apply_scalar
 from stl._names import KEYWORDS, check_name, did_you_mean
 from stl._output import exact as _num
 from stl.errors import STLError, STLSyntaxError, UnknownNameError
@@ -54,7 +55,7 @@ _OPERAND_START = {"NUMBER", "NAME", "INF", "ADD_OP", "LPAR", "ABS", "TRUE", "FAL
 # Tokens that can only start a formula (prefix operators).
 _PREFIX = {"!", "not", "G", "always", "F", "eventually", "H", "historically", "O", "once"}
 # Infix operators (after a complete operand).
-_INFIX = {"<->", "iff", "->", "implies", "|", "or", "&", "and", "U", "until", "S", "since"}
+_INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since"}
 _INFIX_TERMINALS = {"CMP_OP", "ADD_OP", "MUL_OP"}
 
 
@@ -355,6 +356,37 @@ class _Builder(Transformer_NonRecursive):
     def iff(self, meta, children):
         return self._logic(S.Iff, "<->", meta, children)
 
+    def xor(self, meta, children):
+        return self._logic(S.Xor, "xor", meta, children)
+
+    # -- calls: functions of expressions, prev/next/rise/fall of formulas -------------------
+
+    _STEPS = {"prev": S.Prev, "next": S.Next, "rise": S.Rise, "fall": S.Fall}
+
+    def call(self, meta, children):
+        name_tok, *args = children
+        name, span = str(name_tok), _span(meta)
+        step = self._STEPS.get(name)
+        arity = 1 if step is not None else S.FUNCTIONS.get(name)
+        if arity is None:
+            known = tuple(sorted([*S.FUNCTIONS, *self._STEPS]))
+            raise self._error(
+                f"unknown function '{name}'" + (did_you_mean(name, known) or
+                                                 f" (known: {', '.join(known)})"),
+                _token_span(name_tok), UnknownNameError, name=name, known=known,
+            )
+        if len(args) != arity:
+            raise self._error(
+                f"'{name}' takes {arity} argument{'s' if arity > 1 else ''}, got {len(args)}", span
+            )
+        if step is not None:
+            return step(self.formula(args[0], f"as the argument of '{name}'"), span=span)
+        role = f"as an argument of '{name}'"
+        exprs = [self.expr(a, role) for a in args]
+        if arity == 1:
+            return S.Func(name, exprs[0], span=span)
+        return S.Func2(name, exprs[0], exprs[1], span=span)
+
     def _unary(self, cls, meta, children):
         interval, arg = children
         arg = self.formula(arg, f"as the operand of '{cls.keyword}'")
@@ -410,6 +442,11 @@ class _Builder(Transformer_NonRecursive):
                 return -kids[0]
             if isinstance(n, S.Abs):
                 return abs(kids[0])
+            if isinstance(n, (S.Func, S.Func2)):
+                try:
+                    return apply_scalar(n.name, *kids)
+                except STLError as exc:
+                    raise self._error(f"{what}: {exc.message}", n.span) from None
             if isinstance(n, S.BinOp):
                 left, right = kids
                 if n.op == "/" and right == 0:
@@ -468,6 +505,10 @@ def _expected_phrase(expected: set[str]) -> tuple[str, tuple[str, ...]]:
         rest -= _OPERAND_START | {n for n, v in values.items() if v in _PREFIX}
     operators = {n for n in rest if values[n] in _INFIX or n in _INFIX_TERMINALS}
     rest -= operators
+    if operators:
+        # After a complete operand '(' could only open a call ("x(" if x were a function):
+        # listing it would only confuse.
+        rest.discard("LPAR")
     listed = [_display(n) for n in sorted(rest, key=lambda n: (n == "$END", n == "NAME", _display(n)))]
     parts += listed
     if operators:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_numpy
 from stl.backends import _windows as W
 from stl.backends._dispatch import Rules
 from stl.backends._inputs import check_time, trace_shape, used_signals
@@ -124,6 +125,10 @@ class _Context:
     def owns(self, out: np.ndarray) -> bool:
         """True if ``out`` shares no memory with the caller's signals (it may be returned)."""
         return out.flags.owndata and not any(out is a for a in self.signals.values())
+
+    def where(self, k: int, shape: tuple[int, ...]) -> str:
+        """Position of the flat index ``k`` of an array of ``shape`` ``[..., T]``, for messages."""
+        return f"at sample {k % shape[-1]}"
 
     def offsets(self, interval: S.Interval, past: bool) -> tuple[int, int] | None:
         """:func:`stl.backends._windows.sample_window` of ``interval``, O(1) on a uniform grid."""
@@ -286,3 +291,27 @@ def _take(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     out = x[..., np.clip(idx, 0, n - 1)]
     out[..., ~inside] = -math.inf
     return out
+
+
+@RULES.rule(S.Func, S.Func2)
+def _func(ctx: _Context, node: S.Func | S.Func2, *args: np.ndarray) -> np.ndarray:
+    return apply_numpy(node.name, *args, where=ctx.where)
+
+
+def _step(offset: int):
+    """``prev`` (offset -1) / ``next`` (+1): the argument one sample away, ``+inf`` past the trace."""
+
+    def rule(ctx: _Context, node, x: np.ndarray) -> np.ndarray:
+        return W.sliding_offsets(ctx.signal(x), offset, offset, np.minimum, math.inf)
+
+    return rule
+
+
+RULES.rule(S.Prev)(_step(-1))
+RULES.rule(S.Next)(_step(1))
+
+
+@RULES.rule(S.Derived, operands=False)
+def _derived(ctx: _Context, node: S.Derived) -> np.ndarray:
+    # xor, rise, fall: their definition, evaluated with the same rules.
+    return RULES.evaluate(node.expand(), ctx)
