@@ -323,9 +323,10 @@ def _check_same_interfaces(trained: Any, changed: Any) -> None:
     """The networks of ``trained`` fit ``changed``: same observation and action sizes."""
     from adversarial.errors import ConfigError
 
-    for what, get in (("defender observations", lambda s: len(s.defender_obs)),
+    # A defender shared by K copies maps one block of observations to one block of actions.
+    for what, get in (("defender observations per copy", lambda s: len(s.defender_obs) // s.defender_copies),
                       ("attacker observations", lambda s: len(s.attacker_obs)),
-                      ("defender actions", lambda s: s.defender_action.dim),
+                      ("defender actions per copy", lambda s: s.defender_action.dim // s.defender_copies),
                       ("attacker actions", lambda s: s.attacker_action.dim),
                       ("noise_dim", lambda s: s.noise_dim)):
         if get(trained) != get(changed):

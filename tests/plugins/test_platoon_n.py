@@ -167,3 +167,23 @@ def test_extreme_gaps_are_exact_and_their_gradient_is_spread() -> None:
     hard = s.grad[0, 0::2]
     assert hard.tolist() == [0.0, 0.0, 1.0, -1.0]  # only the smallest gap, x2 - x3
     assert (spread[:3] != 0).all() and abs(spread.sum().item()) < 1e-12
+
+
+def test_a_defender_trained_on_two_cars_is_evaluated_on_five(tmp_path, capsys) -> None:
+    import json
+
+    from adversarial.cli import eval_main, train_main
+
+    run = tmp_path / "run"
+    tiny = ["--set", "iterations=1", "--set", "batch_size=8", "--set", "n_test=6",
+            "--set", "H_test=20", "--set", "eval_attacker_steps=0", "--set", "H_max=10",
+            "--set", "H=10", "--set", "attackers=1"]
+    assert train_main(["--plugin", "platoon-n", "--system", "cars=2", "--out", str(run),
+                       "--no-progress", *tiny]) == 0
+    out = tmp_path / "five"
+    assert eval_main([str(run), "--system", "cars=5", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert sum(report["certification"].values()) == 6
+    header = (out / "scenarios" / "defender-1.csv").read_text().splitlines()[0].split(",")
+    assert {"d1", "d2", "d3", "d4", "v4"} <= set(header) and "d5" not in header
+    capsys.readouterr()
