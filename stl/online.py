@@ -618,10 +618,13 @@ class _Bounds:
         self.hi = -1
         self.pending = -1  # a future window still open at the end of the stream so far
         self.plo = self.phi = 0
+        self.wait_until = -_INF
 
     def of(self, i: int, final: bool) -> bool:
         """Set ``lo``/``hi`` to the window of sample ``i``; False if later samples could change it."""
         clock = self.clock
+        if i == self.pending and not final and clock.last <= self.wait_until:
+            return False
         t, base, n, eps = clock.t, clock.base, clock.count, clock.eps
         ti = t[i - base]
         if self.past:
@@ -663,6 +666,7 @@ class _Bounds:
             hi += 1
         if hi + 1 >= n and not final:
             self.pending, self.plo, self.phi = i, lo, hi
+            self.wait_until = top  # eps only grows: no sample at or before this closes it
             return False
         if lo > i:
             clock.note_gap(t[lo - 1 - base], low)
