@@ -52,6 +52,7 @@ test-torch-latest: pyproject.toml
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/stl_monitors.py
+	$(BIN)/python benchmarks/stl_online.py
 	$(BIN)/python benchmarks/stl_torch.py
 	$(BIN)/python benchmarks/train_speed.py
 
