@@ -27,6 +27,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
@@ -43,7 +44,7 @@ from stl.errors import STLError, TraceError
 __all__ = ["Chunk", "Monitor", "Prepared"]
 
 _INF = math.inf
-_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
+_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since, S.Prev, S.Next)
 _FUTURE = (S.Always, S.Eventually, S.Until)
 
 
@@ -124,8 +125,8 @@ class Monitor:
     def __init__(self, formula: S.Formula, *, dt: float | None = None) -> None:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
-        _refuse_unbounded(formula)
-        _refuse_steps(formula)
+        core = _expand(formula)
+        _refuse_unbounded(core)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
@@ -136,15 +137,13 @@ class Monitor:
         self._clock = _Clock()
         self._leaves: list[_Leaf] = []
         self._nodes: list[_Node] = []  # stateful nodes, children before parents
-        self._root = self._build(formula)
+        self._root = self._build(core)
         self._emitted = 0
         self._finished = False
 
     # -- building --------------------------------------------------------------------------
 
     def _build(self, node: S.Formula) -> _Node:
-        if isinstance(node, S.Derived):  # xor: its definition
-            return self._build(node.expand())
         if not any(isinstance(n, _TEMPORAL) for n in node.walk()):
             leaf = _Leaf(_formula_column(node))
             self._leaves.append(leaf)
@@ -159,6 +158,8 @@ class Monitor:
             built = _Until(clock, self._build(node.left), self._build(node.right), node.interval)
         elif isinstance(node, S.Since):
             built = _Since(clock, self._build(node.left), self._build(node.right), node.interval)
+        elif isinstance(node, (S.Prev, S.Next)):
+            built = _Step(clock, self._build(node.arg), 1 if isinstance(node, S.Next) else -1)
         elif isinstance(node, S.Not):
             built = _Pointwise(_neg1, self._build(node.arg))
         elif isinstance(node, (S.And, S.Or, S.Implies, S.Iff)):
@@ -297,13 +298,18 @@ class Monitor:
         return times, columns
 
 
-def _refuse_steps(formula: S.Formula) -> None:
-    for node in formula.walk():
-        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):
-            raise STLError(
-                f"online monitoring does not support {str(node).split('(')[0]}(...) yet "
-                f"(in '{node}'): evaluate the whole trace offline (stl check)"
-            )
+def _expand(node: S.Node) -> S.Node:
+    """``node`` with every derived operator (``xor rise fall``) replaced by its definition."""
+    if isinstance(node, S.Derived):
+        return _expand(node.expand())
+    changes = {}
+    for f in dataclasses.fields(node):
+        value = getattr(node, f.name)
+        if isinstance(value, S.Formula):
+            new = _expand(value)
+            if new is not value:
+                changes[f.name] = new
+    return dataclasses.replace(node, **changes) if changes else node
 
 
 def _refuse_unbounded(formula: S.Formula) -> None:
@@ -620,6 +626,31 @@ class _Pointwise(_Node):
         self.buf.extend(map(self.fn, *parts))
         for a in self.args:
             a.drop(stop)
+
+
+class _Step(_Node):
+    """``prev`` (``offset = -1``) / ``next`` (``+1``): the child one sample before / after,
+    ``+inf`` where there is none (the first sample / the last one, known at the end)."""
+
+    def __init__(self, clock: _Clock, child: _Node, offset: int) -> None:
+        super().__init__()
+        self.clock = clock
+        self.child = child
+        self.offset = offset
+
+    def advance(self, final: bool) -> None:
+        child, out, off = self.child, self.buf, self.offset
+        i, n = self.count, self.clock.count
+        while i < n:
+            j = i + off
+            if 0 <= j < child.count:
+                out.append(child.buf[j - child.base])
+            elif j < 0 or (final and j >= n):
+                out.append(_INF)
+            else:
+                break
+            i += 1
+        child.drop(max(i + off, 0))
 
 
 class _Bounds:

@@ -52,7 +52,8 @@ def run_online(phi: S.Formula, signals, time, sizes) -> tuple[np.ndarray, np.nda
 
 
 @SETTINGS
-@given(formulas(max_leaves=7), traces(max_len=30), st.lists(st.integers(1, 7), min_size=1, max_size=6))
+@given(formulas(max_leaves=7, extended=True), traces(max_len=30),
+       st.lists(st.integers(1, 7), min_size=1, max_size=6))
 def test_online_equals_offline(phi, trace, sizes):
     phi = bounded(phi)
     signals, time = trace
@@ -65,7 +66,7 @@ def test_online_equals_offline(phi, trace, sizes):
 
 
 @SETTINGS
-@given(formulas(max_leaves=5, equality=True), traces(max_len=30, uniform=False))
+@given(formulas(max_leaves=5, equality=True, extended=True), traces(max_len=30, uniform=False))
 def test_online_equals_offline_one_sample_at_a_time(phi, trace):
     phi = bounded(phi)
     signals, time = trace
@@ -118,6 +119,15 @@ def test_memory_stays_bounded_on_a_long_stream():
         mon.update(t, {"x": rng.normal(size=1000) * 2})
         sizes = [len(mon._clock.t)] + [len(n.buf) for n in mon._nodes + mon._leaves]
         assert max(sizes) < 2 * 1024 + 200, sizes  # a window plus the compaction slack
+
+
+def test_prev_next_rise_fall():
+    phi = parse("rise(x > 0) | next(x > 1) & prev(x < 0)")
+    x = np.array([1.0, -1.0, 2.0, 3.0, -2.0])
+    mon = Monitor(phi)
+    assert mon.update([0.0, 1.0], {"x": x[:2]}).pairs() == [(0.0, 1.0)]  # next at 1 waits for 2
+    rest = mon.update([2.0, 3.0, 4.0], {"x": x[2:]}).pairs() + mon.finish().pairs()
+    np.testing.assert_array_equal([v for _, v in rest], phi.robustness({"x": x})[1:])
 
 
 def test_unbounded_future_is_refused():
