@@ -34,9 +34,11 @@ def test_online_xor_and_functions_equal_offline(phi, trace):
 
 
 @pytest.mark.parametrize("text", ["prev(x > 0)", "G[0,1](rise(x > 0))", "next(x > 0) & x > 1"])
-def test_online_refuses_steps(text):
-    with pytest.raises(STLError, match=r"online monitoring does not support (prev|next|rise)\(\.\.\.\)"):
-        Monitor(parse(text))
+def test_online_steps(text):
+    phi = parse(text)
+    x = np.array([1.0, -1.0, 2.0, 3.0, -2.0, 0.5])
+    stamps, online = run_online(phi, {"x": x}, np.arange(6.0), [2, 1, 3])
+    np.testing.assert_array_equal(online, phi.robustness({"x": x}))
 
 
 def test_online_domain_error():
