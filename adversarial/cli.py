@@ -213,27 +213,15 @@ def _print_table(report: dict[str, Any]) -> None:
     The full rows (mean and min robustness too) are in report.md and report.json; the terminal
     gets the figure people look for first.
     """
+    from rich.console import Console
+    from rich.table import Table
+
     from adversarial.report import satisfaction_tables
 
-    try:
-        from rich.console import Console
-        from rich.table import Table
-    except ImportError:  # pragma: no cover - rich is part of the train extra
-        Console = Table = None  # noqa: N806
-    console = None
-    if Console is not None:
-        console = Console()
-        if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
-            console = Console(width=140)
+    console = Console()
+    if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
+        console = Console(width=140)
     for title, header, body in satisfaction_tables(report):
-        if console is None:
-            print(title)
-            widths = [max(len(x) for x in col) for col in zip(header, *body)]
-            for row in (header, *body):
-                print("  ".join(x.rjust(w) if i else x.ljust(w)
-                                for i, (x, w) in enumerate(zip(row, widths))))
-            print()
-            continue
         table = Table(title=title, title_justify="left")
         table.add_column("controller")
         for env in header[1:]:

@@ -46,14 +46,10 @@ from stl.spec import load_spec  # noqa: E402
 
 def _plugin(name: str | None):
     if name in (None, "platoon"):
-        try:
-            from stl_adversarial_plugins.platoon import Platoon
+        from stl_adversarial_plugins.platoon import Platoon
 
-            return Platoon
-        except ImportError:
-            if name == "platoon":
-                raise
-    if name in (None, "toy"):
+        return Platoon
+    if name == "toy":
         from tests.adversarial.toy import DoubleIntegrator
 
         return DoubleIntegrator

@@ -2,34 +2,24 @@
 
 from __future__ import annotations
 
-import warnings
-
 import pytest
 import torch
 
 from adversarial.checks import check_system
 from adversarial.errors import SystemCheckError
-from adversarial.registry import list_plugins, make_system
+from adversarial.registry import available_plugins, load_plugin, make_system
 from adversarial.system import ActionSpace
 from tests.adversarial.toy import Constant, DoubleIntegrator
-
-
-def _installed_plugins():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return list_plugins()
 
 
 def test_toy_conforms(toy):
     check_system(toy)
 
 
-@pytest.mark.parametrize("name", sorted(_installed_plugins()) or ["<none installed>"])
+# Every entry point, broken ones included: a plugin that fails to import fails here, never skips.
+@pytest.mark.parametrize("name", available_plugins())
 def test_every_registered_plugin_conforms(name):
-    plugins = _installed_plugins()
-    if name not in plugins:
-        pytest.skip("no plugin installed (pip install -e .)")
-    check_system(make_system(plugins[name]))
+    check_system(make_system(load_plugin(name)))
 
 
 class _OutOfBox(DoubleIntegrator):

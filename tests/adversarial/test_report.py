@@ -44,6 +44,21 @@ def test_files_exist(report_dir):
     assert not list(report_dir.rglob(".*tmp*"))
 
 
+def _toy_truth(csv_path):
+    """The toy spec's robustness of a scenario, computed here from its definition alone.
+
+    ``G(G[0, 0.2](abs(x) <= 1))`` over a whole trace is ``min_t (1 - |x_t|)`` (every window
+    lies inside the trace or is clipped to it), ``speed`` likewise with ``1.5 - |v_t|``: no
+    code of the project is involved, not even its CSV reader.
+    """
+    import csv
+
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {"position": min(1.0 - abs(float(r["x"])) for r in rows),
+            "speed": min(1.5 - abs(float(r["v"])) for r in rows)}
+
+
 @pytest.mark.slow  # one `stl check` process per scenario
 def test_scenarios_recheck_with_stl_check_to_the_reports_verdicts(report_dir):
     """The real `stl check` CLI, on every scenario of the run, against the report's numbers."""
@@ -54,11 +69,15 @@ def test_scenarios_recheck_with_stl_check_to_the_reports_verdicts(report_dir):
     assert report["scenario_spec"] == "scenarios/spec.stl" and report["scenarios"]
     spec = report_dir / report["scenario_spec"]
     for s in report["scenarios"]:
+        truth = _toy_truth(report_dir / s["file"])
+        assert s["requirements"] == pytest.approx(truth, rel=1e-12, abs=1e-12)
+        assert set(s["violated"]) == {k for k, rho in truth.items() if rho <= 0}
         proc = subprocess.run([sys.executable, "-m", "stl", "check", str(spec),
                                str(report_dir / s["file"]), "--json"],
                               capture_output=True, text=True, timeout=120)
         out = json.loads(proc.stdout)
-        assert proc.returncode == (1 if s["violated"] else 0), proc.stderr
+        # The exit status against the independent truth, not against the report.
+        assert proc.returncode == (1 if min(truth.values()) <= 0 else 0), proc.stderr
         got = {r["name"]: r for r in out["requirements"]}
         assert set(got) == set(s["requirements"])
         for name, rho in s["requirements"].items():

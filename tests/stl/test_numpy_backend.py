@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 import stl.errors
 from stl import syntax as S
 from stl.backends.numpy import robustness
+from stl.parser import parse
 from tests.stl import reference
 from tests.stl.cases import BAD_INPUTS, CASES
 from tests.stl.strategies import formulas, traces
@@ -20,8 +21,7 @@ SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[Heal
 
 
 def _parse(text: str, params=None) -> S.Formula:
-    parser = pytest.importorskip("stl.parser")
-    return parser.parse(text, params=params)
+    return parse(text, params=params)
 
 
 def _check(phi: S.Formula, signals, time) -> None:

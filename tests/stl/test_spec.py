@@ -258,8 +258,8 @@ def test_load_spec_missing_file_is_a_clear_error(tmp_path):
 
 
 def test_robustness_smoke():
-    np = pytest.importorskip("numpy")
-    pytest.importorskip("stl.backends.numpy")
+    import numpy as np
+
     spec = parse_spec("require hi: x > 0\nrequire lo: G[0, 1](x < 2) weight 2")
     rob = spec.robustness({"x": np.array([1.0, 3.0, 1.0])}, dt=1.0)
     assert list(rob) == ["hi", "lo"]

@@ -6,30 +6,22 @@ import math
 
 import numpy as np
 import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-torch = pytest.importorskip("torch")
+from stl import syntax as S
+from stl.backends import numpy as nb
+from stl.backends import torch as tb
+from stl.errors import STLError, TraceError, UnknownNameError
+from stl.parser import parse
+from tests.stl import reference
+from tests.stl.cases import CASES
+from tests.stl.strategies import formulas, traces
 
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
 
-from stl import syntax as S  # noqa: E402
-from stl.backends import torch as tb  # noqa: E402
-from stl.errors import STLError, TraceError, UnknownNameError  # noqa: E402
-from stl.parser import parse  # noqa: E402
-from tests.stl import reference  # noqa: E402
-from tests.stl.cases import CASES  # noqa: E402
-from tests.stl.strategies import formulas, traces  # noqa: E402
-
-try:
-    from stl.backends import numpy as nb
-
-    def expected(phi, signals, time):
-        return nb.robustness(phi, signals, time)
-
-except ImportError:  # pragma: no cover - before the NumPy backend lands
-
-    def expected(phi, signals, time):
-        return np.asarray(reference.robustness(phi, signals, time), dtype=np.float64)
+def expected(phi, signals, time):
+    return nb.robustness(phi, signals, time)
 
 
 SMOOTH = ("smooth", "lse", "softmax")
