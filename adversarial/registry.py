@@ -11,12 +11,13 @@ package never breaks the others. :func:`register` adds a class in-process (tests
 such registrations win over entry points of the same name.
 
 Example:
-    >>> from adversarial.system import System
-    >>> class Toy(System):  # doctest: +SKIP
-    ...     ...
-    >>> register("toy", Toy)  # doctest: +SKIP
-    >>> load_plugin("toy") is Toy  # doctest: +SKIP
-    True
+    >>> Platoon = load_plugin("platoon")  # the entry point of this package
+    >>> class Slower(Platoon):
+    ...     name = "slower"
+    >>> register("slower", Slower)
+    >>> load_plugin("slower") is Slower, "slower" in available_plugins()
+    (True, True)
+    >>> unregister("slower")
 """
 
 from __future__ import annotations
