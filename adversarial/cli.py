@@ -40,17 +40,16 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import platform
 import shutil
 import subprocess
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stl._main import DEBUG_ENV, guarded
 from stl._output import atomic_write
 from stl.errors import STLError
 
@@ -89,33 +88,6 @@ def _train_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true",
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     return p
-
-
-DEBUG_ENV = "STL_ADVERSARIAL_DEBUG"
-
-
-def _guarded(prog: str, run: Any, *, inputs: Sequence[str], debug: bool) -> int:
-    """``run()``'s status; an unexpected exception is one line and exit status 3.
-
-    The traceback is printed only with ``--debug`` or ``STL_ADVERSARIAL_DEBUG=1``; a crash must
-    never exit 1, the status of a diverged training.
-    """
-    try:
-        return int(run())
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # noqa: BLE001 - the point: nothing escapes as a traceback
-        where = ", ".join(i for i in inputs if i)
-        detail = " ".join(str(exc).split())[:200]
-        line = (f"{prog}: internal error{f' on {where}' if where else ''}: {type(exc).__name__}"
-                f"{f': {detail}' if detail else ''}")
-        if debug or os.environ.get(DEBUG_ENV, "").strip() not in ("", "0"):
-            print(line, file=sys.stderr)
-            traceback.print_exc(file=sys.stderr)
-        else:
-            print(f"{line} (a bug: --debug or {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
-        return 3
 
 
 def _fail(prog: str, err: BaseException) -> int:
@@ -499,7 +471,7 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     args = _train_parser().parse_args(argv)
     inputs = [args.resume or args.plugin or args.check_plugin or "", args.spec or "",
               args.config or ""]
-    return _guarded("advtrain", lambda: _train(args, argv), inputs=inputs, debug=args.debug)
+    return guarded("advtrain", lambda: _train(args, argv), inputs=inputs, debug=args.debug)
 
 
 def _write_failed(prog: str, err: OSError, trainer: Any) -> int:
@@ -600,7 +572,7 @@ def eval_main(argv: Sequence[str] | None = None) -> int:
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
-    return _guarded("adveval", lambda: _evaluate(args, argv), inputs=[args.run_dir],
+    return guarded("adveval", lambda: _evaluate(args, argv), inputs=[args.run_dir],
                     debug=args.debug)
 
 

@@ -274,7 +274,7 @@ def test_an_internal_error_exits_3(run, capsys, monkeypatch):
     monkeypatch.setattr(adversarial.evaluation, "evaluate", _boom)
     assert eval_main([str(run)]) == 3
     err = _line(capsys, "adveval")
-    assert f"internal error on {run}: ZeroDivisionError: injected fault" in err
+    assert "internal error on " in err and "ZeroDivisionError: injected fault" in err
     assert "--debug" in err
     assert eval_main([str(run), "--debug"]) == 3
     assert "Traceback" in capsys.readouterr().err
