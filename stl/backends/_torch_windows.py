@@ -232,14 +232,6 @@ def _reduce_uniform(
 
 _INF = math.inf
 
-# Windows of at most this many samples (uniform time; _GRAD: when differentiating) are reduced
-# with ``unfold`` + ``amin``,
-# in chunks of at most _CHUNK elements so that the backward's tie masks stay small.
-_UNFOLD_MAX = 128
-_UNFOLD_MAX_GRAD = 16
-_CHUNK = 1 << 24
-
-
 def big(dtype: torch.dtype) -> float:
     """A finite stand-in for infinity: sums of a few of them still do not overflow."""
     return torch.finfo(dtype).max / 8
@@ -256,23 +248,6 @@ def logaddexp(a: Tensor, b: Tensor) -> Tensor:
     return restore_inf(torch.logaddexp(a.clamp(-m, m), b.clamp(-m, m)), m)
 
 
-def _unfold_min(x: Tensor, s: int, e: int) -> Tensor:
-    T = x.shape[-1]
-    s, e = max(s, -(T - 1)), min(e, T - 1)
-    length = e - s + 1
-    pad_l, pad_r = max(0, -s), max(0, e)
-    first, last = max(0, s), min(T - 1, T - 1 + e)
-    xp = torch.nn.functional.pad(x[..., first : last + 1], (pad_l, pad_r), value=_INF)
-    off = s + pad_l - first
-    rows = max(1, math.prod(x.shape[:-1]))
-    chunk = max(1, _CHUNK // (rows * length))
-    out = [
-        xp[..., off + c : off + min(c + chunk, T) + length - 1].unfold(-1, length, 1).amin(-1)
-        for c in range(0, T, chunk)
-    ]
-    return out[0] if len(out) == 1 else torch.cat(out, -1)
-
-
 def exact_window_min(x: Tensor, win: Window) -> Tensor:
     """Exact windowed min (+inf on an empty window); ties share the gradient evenly.
 
@@ -284,15 +259,8 @@ def exact_window_min(x: Tensor, win: Window) -> Tensor:
         >>> y[0].backward(); x.grad.tolist()
         [0.0, 0.5, 0.5, 0.0]
     """
-    if win.offsets is not None:
-        s, e = win.offsets
-        if s <= e and s <= win.T - 1 and e >= -(win.T - 1):
-            width = min(e, win.T - 1) - max(s, -(win.T - 1)) + 1
-            # unfold + amin is the fastest forward, and for narrow windows its backward (tie
-            # masks of B*T*width elements) is as fast as the doubling table's.
-            differentiable = x.requires_grad and torch.is_grad_enabled()
-            if width <= (_UNFOLD_MAX_GRAD if differentiable else _UNFOLD_MAX):
-                return _unfold_min(x, s, e)  # amin splits the gradient evenly on ties
+    # Measured at 1024 x 1000: faster than unfold + amin at every width from 2 samples, forward
+    # (12 against 17 ms at w = 5, 16 against 132 ms at w = 51) and backward alike.
     return _WindowMin.apply(x, win)
 
 

@@ -107,7 +107,7 @@ def test_function_domain_error_and_gradient():
 @pytest.mark.parametrize("interval", [S.Interval(0, 3), S.Interval(2, 40), S.Interval(1, math.inf)])
 @pytest.mark.parametrize("op", [S.Always, S.Eventually, S.Historically, S.Once])
 def test_long_and_unbounded_windows_match_numpy(op, interval):
-    # Widths above the unfold threshold go through the doubling table.
+    # Short and long windows, bounded and not, through the doubling table.
     rng = np.random.default_rng(1)
     x = rng.normal(size=(3, 300))
     phi = op(x_le(0.2), interval)
@@ -173,7 +173,7 @@ def _naive_window_min_grad(x: np.ndarray, lo, hi, g: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("uniform", [True, False])
 @pytest.mark.parametrize("a, b", [(0, 2), (0, 37), (3, 9), (0, math.inf), (40, 50)])
 def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b):
-    """The custom backward of wide windows (no unfold) against a per-window loop, on many ties."""
+    """The custom backward against a per-window loop, on many ties."""
     from stl.backends import _torch_windows as TW
 
     rng = np.random.default_rng(7)
