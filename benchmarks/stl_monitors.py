@@ -17,8 +17,8 @@ is always length / time of that run. ``ours / peer`` is the ratio of samples per
 
 Then a window sweep (``G[0,w]`` for w = 10 ... 10,000: our time should not grow with w, the
 peers' at two widths), and ``stl check`` end to end on a CSV, a Parquet and a Feather file of
-the full length (a subprocess: start-up, reading, monitoring, table; best of 2; Parquet and
-Feather need pyarrow).
+the full length (a subprocess: start-up, reading, monitoring, table; best of 2, wall and CPU
+seconds; Parquet and Feather need pyarrow).
 
 Usage::
 
@@ -31,6 +31,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -139,16 +140,19 @@ def _check_cli(signals, time_, formula: str, fmt: str = "csv") -> dict:
                 return {"error": "pyarrow is not installed"}
         cmd = [sys.executable, "-m", "stl.cli", "check", formula, str(csv)]
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        seconds = math.inf
+        seconds = cpu = math.inf
         for _ in range(2):
-            t0 = time.perf_counter()
+            r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
-            seconds = min(seconds, time.perf_counter() - t0)
+            r1, t1 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+            seconds = min(seconds, t1 - t0)
+            # CPU time (user + system) tells more than wall time on a shared machine.
+            cpu = min(cpu, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
         if proc.returncode not in (0, 1):
             return {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1:]}
         n = len(time_)
-        return {"n": n, "seconds": seconds, "rate": n / seconds, "status": proc.returncode,
-                "mb": os.path.getsize(csv) / 1e6, "format": fmt}
+        return {"n": n, "seconds": seconds, "cpu_s": cpu, "rate": n / seconds,
+                "status": proc.returncode, "mb": os.path.getsize(csv) / 1e6, "format": fmt}
 
 
 def _rate(r: dict) -> str:
@@ -233,7 +237,8 @@ def _table(report: dict) -> str:
         else:
             lines.append(
                 f"stl check '{FORMULAS[0]}' on a {c['n']:,}-row {fmt} file ({c['mb']:.0f} MB), "
-                f"end to end: {c['seconds']:.2f} s ({c['rate']:.3g} rows/s, exit status {c['status']})"
+                f"end to end: {c['seconds']:.2f} s, {c['cpu_s']:.2f} CPU s ({c['rate']:.3g} rows/s, "
+                f"exit status {c['status']})"
             )
     errors = {f"{row.get('formula', row.get('window'))} / {k}": row[k]["error"]
               for row in report["formulas"] + report["sweep"]
