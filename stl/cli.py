@@ -175,6 +175,9 @@ def _build_parser() -> argparse.ArgumentParser:
     add_spec(check)
     check.add_argument("trace", metavar="TRACE",
                        help="CSV file with a header row (or - for stdin), Parquet or Feather file")
+    check.add_argument("--interpolation", choices=("samples", "previous"), default="samples",
+                       help="read signals between samples not at all (samples, the default) or "
+                       "held until the next sample (previous: dense time, docs/semantics.md)")
     check.add_argument("--format", choices=("csv", "parquet", "feather"), default=None,
                        help="trace format (default: from the extension: .parquet/.pq, "
                        ".feather/.arrow/.ipc, anything else CSV); Parquet and Feather need "
@@ -241,7 +244,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
         _check_signals(req.formula, trace.names, loaded)
     _warn_short_trace(loaded, trace)
     results = [
-        _Result(req, np.asarray(req.formula.robustness(trace.signals, trace.time), dtype=np.float64))
+        _Result(req, np.asarray(
+            req.formula.robustness(trace.signals, trace.time, interpolation=args.interpolation),
+            dtype=np.float64,
+        ))
         for req in loaded.requirements
     ]
     if args.output:

@@ -177,6 +177,7 @@ class Spec:
         dt: float | None = None,
         semantics: str = "exact",
         temperature: float | None = None,
+        interpolation: str = "samples",
     ) -> dict[str, Any]:
         """Robustness signal of every requirement (see :meth:`stl.syntax.Formula.robustness`).
 
@@ -186,6 +187,7 @@ class Spec:
             dt: uniform sampling period.
             semantics: ``"exact"`` or a smooth variant (torch only).
             temperature: sharpness of smooth semantics.
+            interpolation: ``"samples"`` or ``"previous"`` (see :meth:`Formula.robustness`).
 
         Returns:
             requirement name -> robustness of shape ``[..., T]``, in file order.
@@ -196,7 +198,8 @@ class Spec:
         """
         return {
             r.name: r.formula.robustness(
-                signals, time, dt=dt, semantics=semantics, temperature=temperature
+                signals, time, dt=dt, semantics=semantics, temperature=temperature,
+                interpolation=interpolation,
             )
             for r in self.requirements
         }

@@ -453,6 +453,7 @@ class Formula(Node):
         dt: float | None = None,
         semantics: str = "exact",
         temperature: float | None = None,
+        interpolation: str = "samples",
     ) -> Any:
         """Robustness signal of this formula.
 
@@ -466,6 +467,10 @@ class Formula(Node):
                 ``"smooth"`` (the default smooth variant) and the others ``stl.backends.torch``
                 documents.
             temperature: sharpness of the smooth semantics (ignored by ``"exact"``).
+            interpolation: how signals are read between samples: ``"samples"`` (not at all,
+                the default) or ``"previous"`` (held constant until the next sample: windows
+                are intervals of continuous time, exact robustness at the samples; NumPy,
+                exact semantics; ``docs/semantics.md``, "Dense time").
 
         Returns:
             robustness of shape ``[..., T]``: a NumPy ``float64`` array for array input, a tensor
@@ -484,7 +489,8 @@ class Formula(Node):
             [0.5, 0.5, -0.5, -0.5]
         """
         return _evaluator()(
-            self, signals, time, dt=dt, semantics=semantics, temperature=temperature
+            self, signals, time, dt=dt, semantics=semantics, temperature=temperature,
+            interpolation=interpolation,
         )
 
 

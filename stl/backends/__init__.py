@@ -1,7 +1,9 @@
 """Backends: functions that compute the robustness of a formula tree.
 
 * :mod:`stl.backends.numpy` — exact semantics on NumPy arrays (offline monitoring);
-* :mod:`stl.backends.torch` — exact and smooth semantics on torch tensors (training).
+* :mod:`stl.backends.torch` — exact and smooth semantics on torch tensors (training);
+* :mod:`stl.backends.dense` — dense time, signals held between samples
+  (``interpolation="previous"``), on NumPy arrays.
 
 :func:`evaluate` picks the backend from the type of the signals without importing torch unless
 a tensor arrives, so ``import stl`` and ``stl check`` stay torch-free.
@@ -12,10 +14,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+from stl.errors import STLError
+
 if TYPE_CHECKING:  # pragma: no cover
     from stl.syntax import Formula
 
-__all__ = ["evaluate", "is_tensor"]
+__all__ = ["INTERPOLATIONS", "evaluate", "is_tensor"]
+
+INTERPOLATIONS = ("samples", "previous")
+"""How signals are read between samples: not at all (``samples``), held (``previous``)."""
 
 
 def is_tensor(value: Any) -> bool:
@@ -31,8 +38,23 @@ def evaluate(
     dt: float | None = None,
     semantics: str = "exact",
     temperature: float | None = None,
+    interpolation: str = "samples",
 ) -> Any:
     """Robustness of ``formula`` on ``signals`` (see :meth:`stl.syntax.Formula.robustness`)."""
+    if interpolation != "samples":
+        if interpolation not in INTERPOLATIONS:
+            raise STLError(
+                f"interpolation must be one of {', '.join(map(repr, INTERPOLATIONS))}, got "
+                f"{interpolation!r} ('linear' is not implemented)"
+            )
+        if semantics != "exact" or any(is_tensor(v) for v in signals.values()):
+            raise STLError(
+                "interpolation='previous' is implemented for the exact semantics on NumPy "
+                "arrays only (convert tensors with .numpy(), or use interpolation='samples')"
+            )
+        from stl.backends import dense
+
+        return dense.robustness(formula, signals, time, dt=dt)
     if any(is_tensor(v) for v in signals.values()):
         from stl.backends import torch as backend
     else:

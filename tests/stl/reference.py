@@ -192,3 +192,33 @@ def robustness(
         return memo[f, k]
 
     return [r(phi, i) for i in range(len(time))]
+
+
+def dense_robustness(
+    phi: S.Formula, signals: Mapping[str, Sequence[float]], time: Sequence[float], step: float
+) -> list[float]:
+    """Dense time with signals held constant between samples, on a fine grid; at the samples.
+
+    The signals are held (``x(t) = x[k]`` for ``t_k <= t < t_k+1``) and sampled on the grid
+    ``time`` united with the multiples of ``step`` in ``[t_0, t_last]``; the sampled semantics on
+    that grid is the dense one wherever the grid holds every breakpoint of every subformula and a
+    point inside every piece between them. Error bound: exact (0) when every time stamp and every
+    interval bound is a multiple of ``2 * step`` (breakpoints are then multiples of ``2 * step``,
+    the pieces between them at least that long); otherwise a piece shorter than ``step`` can be
+    missed, and no bound on the value holds.
+    """
+    time = [float(t) for t in time]
+    t0, t1 = time[0], time[-1]
+    grid = sorted(set(time) | {k * step for k in range(math.ceil(t0 / step), math.floor(t1 / step) + 1)})
+    held = {}
+    for name, vals in signals.items():
+        vals = [float(v) for v in vals]
+        k, out = 0, []
+        for g in grid:
+            while k + 1 < len(time) and time[k + 1] <= g:
+                k += 1
+            out.append(vals[k])
+        held[name] = out
+    rho = robustness(phi, held, grid)
+    at = {g: r for g, r in zip(grid, rho)}
+    return [at[t] for t in time]
