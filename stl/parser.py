@@ -34,6 +34,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from stl import syntax as S
+from stl._functions import apply_scalar
 from stl._names import KEYWORDS, check_name, did_you_mean
 from stl._output import exact as _num
 from stl.errors import STLError, STLSyntaxError, UnknownNameError
@@ -186,6 +187,18 @@ def _build(
         if isinstance(err.orig_exc, STLError):
             raise err.orig_exc from None
         raise
+    if isinstance(node, S.Node):
+        depth = node.nesting
+        if depth > S.MAX_NESTING:
+            span = node.span
+            raise STLSyntaxError(
+                f"formula nested too deeply: {depth} levels, at most {S.MAX_NESTING} "
+                "(flat chains such as 'a & b & c' do not count)",
+                source=source,
+                line=span.line if span else None,
+                column=span.column if span else None,
+                text=text,
+            )
     if expect == "formula":
         return builder.formula(node, role)
     if expect == "expression":
@@ -420,40 +433,41 @@ class _Builder(Transformer_NonRecursive):
         return S.Interval(lo, hi)
 
     def constant(self, node: S.Expr, what: str) -> float:
-        """Value of an expression made of numbers and parameters only."""
-        if isinstance(node, S.Const):
-            return node.value
-        if isinstance(node, S.Neg):
-            return -self.constant(node.arg, what)
-        if isinstance(node, S.Abs):
-            return abs(self.constant(node.arg, what))
-        if isinstance(node, (S.Func, S.Func2)):
-            from stl._functions import apply_scalar
+        """Value of an expression made of numbers and parameters only (folded, no recursion)."""
 
-            args = [self.constant(c, what) for c in node.children()]
-            try:
-                return apply_scalar(node.name, *args)
-            except STLError as exc:
-                raise self._error(f"{what}: {exc.message}", node.span) from None
-        if isinstance(node, S.BinOp):
-            left, right = self.constant(node.left, what), self.constant(node.right, what)
-            if node.op == "/" and right == 0:
-                raise self._error(f"division by zero in {what}", node.span)
-            value = {"+": left + right, "-": left - right, "*": left * right}.get(node.op)
-            value = left / right if value is None else value
-            if math.isnan(value):
-                raise self._error(f"{what} is not a number (nan)", node.span)
-            return value
-        assert isinstance(node, S.Var)
-        known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
-        raise self._error(
-            f"{what} must be made of numbers and parameters, but '{node.name}' is not a parameter"
-            + did_you_mean(node.name, known),
-            node.span,
-            UnknownNameError,
-            name=node.name,
-            known=known,
-        )
+        def value(n: S.Node, kids: tuple[float, ...]) -> float:
+            if isinstance(n, S.Const):
+                return n.value
+            if isinstance(n, S.Neg):
+                return -kids[0]
+            if isinstance(n, S.Abs):
+                return abs(kids[0])
+            if isinstance(n, (S.Func, S.Func2)):
+                try:
+                    return apply_scalar(n.name, *kids)
+                except STLError as exc:
+                    raise self._error(f"{what}: {exc.message}", n.span) from None
+            if isinstance(n, S.BinOp):
+                left, right = kids
+                if n.op == "/" and right == 0:
+                    raise self._error(f"division by zero in {what}", n.span)
+                out = {"+": left + right, "-": left - right, "*": left * right}.get(n.op)
+                out = left / right if out is None else out
+                if math.isnan(out):
+                    raise self._error(f"{what} is not a number (nan)", n.span)
+                return out
+            assert isinstance(n, S.Var)
+            known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
+            raise self._error(
+                f"{what} must be made of numbers and parameters, but '{n.name}' is not a parameter"
+                + did_you_mean(n.name, known),
+                n.span,
+                UnknownNameError,
+                name=n.name,
+                known=known,
+            )
+
+        return node.fold(value)
 
 
 # ---------------------------------------------------------------------------------------------
