@@ -28,10 +28,10 @@ from typing import Any
 
 import torch
 
-from adversarial.errors import NonFiniteError, TrainingError
+from adversarial.errors import NonFiniteError, PluginError, TrainingError
 from adversarial.system import Controller, Environment, System
 
-__all__ = ["Rollout", "StackedEnvironment", "check_finite", "rollout"]
+__all__ = ["Rollout", "StackedEnvironment", "check_boxes", "check_finite", "rollout"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,7 @@ def rollout(
     Raises:
         NonFiniteError: a state, an observation or a plugin player's action became NaN or
             infinite (see :func:`check_finite`).
+        PluginError: a player's action left its box (see :func:`check_boxes`).
         TrainingError: a trained network's action did (training diverged).
     """
     state = initial
@@ -103,7 +104,45 @@ def rollout(
         time=time,
     )
     check_finite(system, run, controller, environment, where)
+    check_boxes(system, run, controller, environment, where)
     return run
+
+
+def check_boxes(system: System, run: Rollout, controller: Controller, environment: Environment,
+                where: str = "") -> None:
+    """Stop if a player's action left its box, ``System.action_bounds`` of the state it saw.
+
+    One vectorised call of ``action_bounds`` on every state of the rollout; a slack of
+    ``1e-6`` of the box's width absorbs round-off. (A trained network squashes into the box, so
+    this catches a baseline or scripted environment that does not clip, or a box that
+    changes between the squash and the check.)
+
+    Raises:
+        PluginError: naming the player, the action component, the sample and the box.
+    """
+    bounds = getattr(system, "action_bounds", None)
+    steps = run.u_a.shape[1] if run.u_a.dim() == 3 else 0
+    if bounds is None or steps == 0:
+        return
+    states = run.states[:, :steps].detach()
+    flat = states.reshape(-1, states.shape[-1])
+    for key, player, who in (("u_a", controller, "defender"), ("u_e", environment, "attacker")):
+        u = getattr(run, key).detach()
+        low, high = (b.detach().expand(flat.shape[0], u.shape[-1]).reshape(u.shape)
+                     for b in bounds(flat, who))
+        tol = 1e-6 * (high - low).abs()
+        outside = (u < low - tol) | (u > high + tol)
+        if not bool(outside.any()):
+            continue
+        row, step, comp = (int(i) for i in outside.nonzero()[0])
+        if isinstance(player, StackedEnvironment):
+            player = player.part_of(row)
+        name = system.action_space(who).names[comp]
+        raise PluginError(
+            f"plugin {_plugin_name(system)!r}: {who} player {type(player).__name__} left its action "
+            f"box: {name} = {u[row, step, comp].item():.6g} outside [{low[row, step, comp].item():.6g}, "
+            f"{high[row, step, comp].item():.6g}] at sample {step} (rollout row {row})"
+            f"{' ' + where if where else ''}")
 
 
 def _first_bad(x: torch.Tensor) -> tuple[int, int, int] | None:

@@ -127,3 +127,17 @@ def test_progress_off_a_terminal_writes_few_lines(tmp_path):
         callbacks=[Progress(stream, every=3600)])
     lines = stream.getvalue().splitlines()
     assert lines == [lines[-1]] and lines[0].startswith("iteration 6/6: J ")  # only the last
+
+
+def test_an_action_outside_its_box_is_the_plugins():
+    from adversarial.errors import PluginError
+
+    class Unclipped(DoubleIntegrator.baselines(DoubleIntegrator())["pd"].__class__):
+        def act(self, state, obs, step, memory):
+            return torch.full((state.shape[0], 1), 2.0, dtype=state.dtype), memory
+
+    system = DoubleIntegrator(dt=0.05)
+    env = Scripted(system, "attacker", {"w": constant(0.1)})
+    with pytest.raises(PluginError, match=r"defender player Unclipped left its action box: a = 2 "
+                                          r"outside \[-1, 1\] at sample 0"):
+        rollout(system, Unclipped(), env, torch.zeros(2, 2), 3)
