@@ -26,19 +26,9 @@ from typing import Any
 
 import torch
 
+from stl.backends.torch import sliding_robustness
+
 __all__ = ["combine", "combined_robustness", "objective", "objective_per_sample", "window_robustness"]
-
-
-def _sliding(formula: Any, signals: Mapping[str, torch.Tensor], h: int, dt: float,
-             semantics: str, temperature: float | None) -> torch.Tensor:
-    from stl.backends import torch as backend
-
-    fn = getattr(backend, "sliding_robustness", None)
-    if fn is not None:
-        return fn(formula, signals, h, dt=dt, semantics=semantics, temperature=temperature)
-    # Fallback with the same meaning: every window as its own short trace, [B, W, h] at once.
-    windows = {k: v.unfold(-1, h, 1) for k, v in signals.items() if k in formula.signals}
-    return formula.robustness(windows, dt=dt, semantics=semantics, temperature=temperature)[..., 0]
 
 
 def window_robustness(
@@ -63,7 +53,8 @@ def window_robustness(
         requirement name -> ``[B, T - h + 1]``.
     """
     return {
-        req.name: _sliding(req.formula, signals, h, dt, semantics, temperature)
+        req.name: sliding_robustness(req.formula, signals, h, dt=dt, semantics=semantics,
+                                      temperature=temperature)
         for req in spec.requirements
     }
 

@@ -14,6 +14,11 @@ the per-state minimum over members (``defender_target = "worst"``) or the mean (
 ``scripted_mix`` replaces a share of the defender's batch by rollouts against the plugin's scripted
 environments. ``attacker_restarts`` re-initialises the weakest member at evenly spaced iterations.
 
+The phases are :func:`adversarial.game.attacker_phase` and :meth:`adversarial.game.Game.defender_objective`
+(the same game the attacker's adaptation before evaluation plays). :meth:`Trainer.train` is one
+loop of :meth:`Trainer.run_iteration`; metrics, checkpoints, progress and any caller's hooks
+(:class:`Callback`) sit around it.
+
 Everything random is drawn from three seeded generators (initial states and network weights on
 the CPU; attacker noise on the training device), so one seed gives the same numbers on the same
 machine, and :meth:`Trainer.load_checkpoint` restores them: training ``2N`` iterations equals
