@@ -156,8 +156,9 @@ def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[
     Against the attacker, for controller ``c`` and test state ``i``: ``margin = rho_c(i) -
     max over the other controllers of rho(i)`` (combined robustness). First the states that ``c``
     violates and another controller satisfies, most negative margin first ("fails where X
-    succeeds"); then, to fill ``n``, the remaining states by ``c``'s own robustness, lowest
-    first ("most violating": every controller fails there, or there is no other controller).
+    succeeds"); then, to fill ``n``, the remaining states by margin ("weaker than X": where ``c``
+    falls furthest behind the best other controller, both failing or both succeeding), ties by
+    ``c``'s own robustness. Without another controller: by robustness ("most violating").
     """
     out = []
     combined = {c: pairs[c, ATTACKER].combined for c in controllers}
@@ -174,9 +175,13 @@ def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[
         first = np.flatnonzero(telling)
         first = first[np.argsort((own - best)[first], kind="stable")]
         rest = np.flatnonzero(~telling)
-        rest = rest[np.argsort(own[rest], kind="stable")]
+        if others:
+            rest = rest[np.lexsort((own[rest], (own - best)[rest]))]
+        else:
+            rest = rest[np.argsort(own[rest], kind="stable")]
         for rank, idx in enumerate(np.concatenate([first, rest])[:n]):
-            why = (f"fails where {best_name[idx]} succeeds" if telling[idx] else "most violating")
+            why = (f"fails where {best_name[idx]} succeeds" if telling[idx]
+                   else f"weaker than {best_name[idx]}" if others else "most violating")
             out.append({
                 "controller": c, "rank": rank + 1, "state_index": int(idx),
                 "robustness": float(own[idx]),

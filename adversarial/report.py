@@ -128,6 +128,7 @@ def _trajectory_plot(system: System, ev: Evaluation, path: Path) -> None:
     n_panels = len(system.signals) + system.defender_action.dim + system.attacker_action.dim
     fig = _figure(figsize=(8, 1.8 * n_panels + 1))
     system.plot_trajectory(fig, ev.time, runs, ev.spec)
+    fig.set_size_inches(8, 1.8 * max(len(fig.axes), 1) + 1)  # the plugin chose the panels
     fig.suptitle(f"{system.name}: controllers against the trained attacker, test state {idx}")
     _atomic_savefig(fig, path)
 
@@ -249,7 +250,8 @@ def _markdown(report: Mapping[str, Any]) -> str:
         out += ["", "## Scenarios that tell the controllers apart (against the attacker)", "",
                 "Per controller, first the test states it violates while another controller "
                 "satisfies them (largest margin of the best other controller first), then the "
-                "most violating of the rest (states every controller fails). Robustness: the "
+                "states where it falls furthest behind the best other controller (with no other "
+                "controller: its most violating states). Robustness: the "
                 "weighted mean over the requirements. Re-check a trace with "
                 f"`stl check {report.get('scenario_spec') or 'SPEC'} FILE.csv`: the same verdict "
                 "and per-requirement robustness.", "",

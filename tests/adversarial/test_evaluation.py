@@ -82,13 +82,16 @@ def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config)
     assert hits >= len(worst)  # every state's worst is some member's score
 
 
-def test_scenarios_are_the_most_violating(evaluation):
+def test_scenarios_are_the_pairs_rollouts(evaluation):
     ev, trainer = evaluation
     for ctrl in ev.controllers:
         mine = [s for s in ev.scenarios if s["controller"] == ctrl]
         assert [s["rank"] for s in mine] == [1, 2]
-        combined = ev.pairs[ctrl, ATTACKER].combined
-        assert mine[0]["robustness"] == pytest.approx(combined.min())
+        pair = ev.pairs[ctrl, ATTACKER]
+        for s in mine:
+            assert s["robustness"] == pair.combined[s["state_index"]]
+            assert s["requirements"] == {k: v[s["state_index"]] for k, v in pair.robustness.items()}
+            assert s["best_other"] in set(ev.controllers) - {ctrl}
 
 
 def test_scenarios_tell_controllers_apart():
@@ -100,10 +103,10 @@ def test_scenarios_tell_controllers_apart():
     pairs = {(c, ATTACKER): PairResult(c, ATTACKER, {"r": v}, v) for c, v in rho.items()}
     got = _rank_scenarios(pairs, ["a", "b"], 4)
     a = [s for s in got if s["controller"] == "a"]
-    assert [s["state_index"] for s in a] == [1, 2, 4, 0]
-    assert [s["why"] for s in a] == ["fails where b succeeds"] * 2 + ["most violating"] * 2
+    assert [s["state_index"] for s in a] == [1, 2, 4, 0]  # then margins -0.5 (4), -0.1 (0, 3)
+    assert [s["why"] for s in a] == ["fails where b succeeds"] * 2 + ["weaker than b"] * 2
     assert a[0]["best_other"] == "b" and a[0]["best_other_robustness"] == 0.3
     b = [s for s in got if s["controller"] == "b"]
-    assert [s["state_index"] for s in b] == [4, 0, 2, 1]  # b fails nothing that a saves
+    assert [s["state_index"] for s in b] == [0, 3, 2, 4]  # b fails nothing a saves: by margin
     alone = _rank_scenarios({("a", ATTACKER): pairs["a", ATTACKER]}, ["a"], 2)
     assert [s["state_index"] for s in alone] == [4, 0] and alone[0]["best_other"] is None
