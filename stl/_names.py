@@ -39,7 +39,7 @@ __all__ = [
 
 #: Reserved words: none of them can be a signal, parameter, definition or requirement name.
 KEYWORDS: frozenset[str] = frozenset(
-    "G F U H O S always eventually until historically once since not and or implies iff "
+    "G F U H O S always eventually until historically once since not and or xor implies iff "
     "true false inf abs param require weight".split()
 )
 
