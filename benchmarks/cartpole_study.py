@@ -1,0 +1,182 @@
+"""Cart-pole studies behind docs/cartpole.md: baseline tuning and the target-speed bound.
+
+``tune``: grid search of the LQR weights (and of the sliding-mode and position-correction gains)
+on train states against the worst-case scripted environments at one target speed; prints the
+best tunings by their mean satisfied fraction (both requirements over 10 s).
+
+``speed``: for target speeds ``V`` and reversal half periods ``P/2``, the satisfied fraction of
+the best of the tuned controllers against a square-wave target ``+-V`` (with friction 0 and
+``mu_max``), on the test states: the table that fixes the default ``target_speed``.
+
+Usage::
+
+    python benchmarks/cartpole_study.py tune  [--speed 1.0] [--states 300]
+    python benchmarks/cartpole_study.py speed [--states 300]
+
+Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from adversarial.rollout import rollout  # noqa: E402
+from adversarial.system import Controller, Environment  # noqa: E402
+from plugins.cartpole import DIST_REQ, THETA_REQ, CartPole  # noqa: E402
+
+STEPS = 200
+
+
+class GainBank(Controller):
+    """LQR + sliding mode + position correction with per-row gains (one tuning per block of rows)."""
+
+    def __init__(self, system: CartPole, rows: list[dict], block: int) -> None:
+        self.system = system
+        cache: dict = {}
+        gains = [cache.setdefault((r["q"], r["r"]), system.lqr_gain(r["q"], r["r"]).tolist()) for r in rows]
+        rep = lambda vals: torch.tensor(vals, dtype=torch.float64).repeat_interleave(block, 0)  # noqa: E731
+        self.K = rep(gains)
+        self.cd = rep([r.get("clip_dist", math.inf) for r in rows])
+        self.cv = rep([r.get("clip_speed", math.inf) for r in rows])
+        self.smc = rep([r.get("smc_gain", 0.0) for r in rows])
+        self.dead = rep([r.get("dead_zone", 0.1) for r in rows])
+        self.ramp = rep([r.get("ramp", 0.6) for r in rows])
+        self.kp = rep([r.get("kp", 0.0) for r in rows])
+        self.kv = rep([r.get("kv", 0.0) for r in rows])
+
+    def reset(self, state, generator=None):
+        return None
+
+    def act(self, state, obs, step, memory):
+        dist, v, theta, omega, v_target = obs.unbind(-1)
+        z = torch.stack((torch.maximum(torch.minimum(dist, self.cd), -self.cd),
+                         torch.maximum(torch.minimum(v - v_target, self.cv), -self.cv), theta, omega), dim=-1)
+        sigma = theta + omega
+        level = ((sigma.abs() - self.dead) / (self.ramp - self.dead)).clamp(0.0, 1.0)
+        u = -(z * self.K).sum(-1) + self.smc * torch.sign(sigma) * level + self.kp * dist + self.kv * (v - v_target)
+        return self.system.defender_action.clip(u[:, None]), None
+
+
+class Square(Environment):
+    """Square-wave target velocity ``sign * V`` reversing every ``half`` s, constant friction (per row)."""
+
+    def __init__(self, system: CartPole, half: torch.Tensor, mu: torch.Tensor, sign: torch.Tensor) -> None:
+        self.system, self.half, self.mu, self.sign = system, half, mu, sign
+
+    def reset(self, state, generator=None):
+        return None
+
+    def act(self, state, obs, step, memory):
+        t = step * self.system.dt
+        phase = torch.floor(t / self.half + 1e-9) % 2
+        vt = self.sign * self.system.params.target_speed * (1 - 2 * phase)
+        return torch.stack((self.mu, vt), dim=-1), None
+
+
+def satisfied(system: CartPole, states: torch.Tensor) -> torch.Tensor:
+    """Both requirements at every sample (robustness > 0 of G over the trajectory)."""
+    sig = system.signal_values(states)
+    return ((sig["theta"].abs() < THETA_REQ) & (sig["dist"].abs() < DIST_REQ)).all(dim=1)
+
+
+def scenarios(system: CartPole, halves=(0.5, 1.0, 2.0, 3.0, 5.0)) -> list[tuple[str, float, float, float]]:
+    """(name, half period, mu, first sign) of the worst-case square waves (runaway = an infinite half)."""
+    out = []
+    for half, mu, sign in itertools.product((*halves, math.inf), (0.0, system.params.mu_max), (1.0, -1.0)):
+        out.append((f"P/2={half:g} mu={mu:g} {'+' if sign > 0 else '-'}", half, mu, sign))
+    return out
+
+
+def score(system: CartPole, rows: list[dict], initial: torch.Tensor, cases) -> torch.Tensor:
+    """``[len(rows), len(cases)]`` satisfied fractions, one batched rollout per case."""
+    n, m = initial.shape[0], len(rows)
+    bank = GainBank(system, rows, n)
+    out = torch.zeros(m, len(cases), dtype=torch.float64)
+    big = initial.repeat(m, 1)
+    for j, (_, half, mu, sign) in enumerate(cases):
+        env = Square(system, torch.full((m * n,), min(half, 1e9), dtype=torch.float64),
+                     torch.full((m * n,), mu, dtype=torch.float64), torch.full((m * n,), sign, dtype=torch.float64))
+        with torch.no_grad():
+            run = rollout(system, bank, env, big, STEPS)
+        out[:, j] = satisfied(system, run.states).double().reshape(m, n).mean(1)
+    return out
+
+
+def lqr_grid() -> list[dict]:
+    rows = []
+    for qx, qv, qt, r in itertools.product((1, 5, 20, 50, 100), (1, 5, 20), (1, 10, 100), (0.01, 0.1, 1.0)):
+        rows.append({"q": (qx, qv, qt, 1.0), "r": r})
+    return rows
+
+
+def study_grid() -> list[dict]:
+    """The controllers of the speed study: the tuned ones of ``tune`` at 1 m/s and neighbours."""
+    rows = [{"q": q, "r": 0.1} for q in ((1, 3, 1000, 1.0), (1, 1, 1000, 1.0), (3, 3, 1000, 1.0))]
+    for q, cd, cv in itertools.product(((10, 10, 1000, 1.0), (3, 10, 1000, 1.0)), (0.5, 1.0), (0.5, 1.0, 2.0)):
+        rows.append({"q": q, "r": 0.1, "clip_dist": cd, "clip_speed": cv})
+    return rows
+
+
+def smc_grid(base: list[dict]) -> list[dict]:
+    rows = []
+    for b, gain, dead, ramp, kp, kv in itertools.product(base, (5.0, 15.0, 30.0), (0.05, 0.1), (0.3, 0.6),
+                                                         (0.0, 1.0, 3.0), (0.0, 1.0)):
+        rows.append({**b, "smc_gain": gain, "dead_zone": dead, "ramp": ramp, "kp": kp, "kv": kv})
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("what", choices=("tune", "speed"))
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--states", type=int, default=300)
+    ap.add_argument("--top", type=int, default=5)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    if args.what == "tune":
+        system = CartPole({"target_speed": args.speed})
+        initial = system.sample_initial(args.states, torch.Generator().manual_seed(1), "train", torch.float64)
+        cases = scenarios(system)
+        for label, grid in (("lqr", lqr_grid()), ):
+            res = score(system, grid, initial, cases)
+            mean, worst = res.mean(1), res.min(1).values
+            order = torch.argsort(mean + worst, descending=True)[: args.top]
+            print(f"## {label}: {len(grid)} tunings, V = {args.speed}")
+            for i in order.tolist():
+                print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
+            best = [grid[i] for i in order[:3].tolist()]
+        grid = smc_grid(best)
+        res = score(system, grid, initial, cases)
+        mean, worst = res.mean(1), res.min(1).values
+        order = torch.argsort(mean + worst, descending=True)[: args.top]
+        print(f"## lqr_smc: {len(grid)} tunings, V = {args.speed}")
+        for i in order.tolist():
+            print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
+        worst_case = res[order[0]].argmin().item()
+        print("worst case of the best lqr_smc:", cases[worst_case][0], f"{res[order[0], worst_case]:.3f}")
+    else:
+        halves = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
+        print("| V [m/s] | mu | " + " | ".join(f"P/2 = {h:g} s" for h in halves) + " | runaway |")
+        print("|---|---|" + "---|" * (len(halves) + 1))
+        for V in (0.5, 1.0, 1.5, 2.0, 3.0, 5.0):  # best of the 15 tunings of study_grid, per cell
+            system = CartPole({"target_speed": V})
+            initial = system.sample_initial(args.states, torch.Generator().manual_seed(2), "test", torch.float64)
+            grid = study_grid()
+            for mu in (0.0, 1.0):
+                cases = [(f"{h}", h, mu, s) for h in (*halves, math.inf) for s in (1.0, -1.0)]
+                res = score(system, grid, initial, cases)            # [tunings, cases]
+                per = res.reshape(len(grid), -1, 2).min(-1).values   # worse of the two first signs
+                best = per.max(0).values                             # best tuning per case
+                print(f"| {V:g} | {mu:g} | " + " | ".join(f"{b:.2f}" for b in best.tolist()) + " |")
+
+
+if __name__ == "__main__":
+    main()

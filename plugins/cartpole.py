@@ -1,0 +1,640 @@
+"""Cart-pole with adversarial friction and a moving target (paper, Sec. 4.1 and Appendix B).
+
+The defender pushes the cart with a bounded force and must keep the pole up (``|theta| < 0.2``
+rad) and the cart near a target (``|x - target| < 2`` m); the attacker sets the cart-track
+friction coefficient ``mu`` and the target's velocity, two separate outputs. The target
+integrates its own velocity (``target += v_target dt``) from an initial offset of the cart.
+Full documentation (model, baselines and their tuning, the target-speed study, the proofs of the
+certificates): ``docs/cartpole.md``.
+
+State ``[B, 8]`` (the last three are the actions applied over the step that ended at this sample,
+0 at ``s_0``, so that they can be STL signals):
+
+============= ====== ============= ==============================================
+name          unit   bounds        meaning
+============= ====== ============= ==============================================
+``x``         m      [-30, 30]     cart position (the track's end stops)
+``v``         m/s    [-10, 10]     cart velocity (speed limit)
+``theta``     rad    [-1.5, 1.5]   pole angle from upright, positive towards +x
+``omega``     rad/s  --            pole angular velocity
+``target``    m      [-30, 30]     target position
+``v_target``  m/s    +-target_speed target velocity over the last step
+``mu``        1      [0, 1]        friction coefficient over the last step
+``force``     N      +-force_max   force on the cart over the last step
+============= ====== ============= ==============================================
+
+Actions: defender ``force`` in ``[-30, 30]`` N; attacker ``mu`` in ``[0, 1]`` and ``v_target``
+in ``[-target_speed, target_speed]`` m/s (default 1 m/s, chosen by the study in
+``docs/cartpole.md``; the paper used 5).
+
+Example:
+    >>> import torch
+    >>> sys = CartPole()
+    >>> s0 = sys.sample_initial(3, torch.Generator().manual_seed(0), "test", torch.float64)
+    >>> u_a, u_e = torch.zeros(3, 1, dtype=torch.float64), torch.zeros(3, 2, dtype=torch.float64)
+    >>> s1 = sys.step(s0, u_a, u_e, 0.0)
+    >>> s1.shape, sorted(sys.signal_values(s1[:, None])) == sorted(sys.signal_names())
+    (torch.Size([3, 8]), True)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from adversarial.system import (
+    LOST,
+    UNDETERMINED,
+    ActionSpace,
+    Controller,
+    Environment,
+    Signal,
+    System,
+)
+
+from ._vehicle import leaky_clamp
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "CartPole", "CartPoleParams", "LQRTracking", "LQRSlidingMode", "ScriptedTarget",
+    "dare_gain", "linearise",
+]
+
+#: The spec shipped with the plugin (found from the source tree, so editable installs work).
+SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "cartpole.stl"
+
+THETA_REQ, DIST_REQ = 0.2, 2.0  # the requirements' bounds (specs/cartpole.stl)
+# Slack of the LOST certificate [m]: every defender must leave the band by more than this.
+_CERT_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CartPoleParams:
+    """Physical constants and bounds of the cart-pole (defaults: the paper and its reference).
+
+    Raises:
+        ValueError: a non-positive mass, length, bound or speed, or an unknown integrator.
+    """
+
+    m_cart: float = field(default=1.0, metadata={"doc": "cart mass", "unit": "kg"})
+    m_pole: float = field(default=0.1, metadata={"doc": "pole mass (a point mass at l)", "unit": "kg"})
+    length: float = field(default=0.5, metadata={"doc": "half pole length l", "unit": "m"})
+    g: float = field(default=9.81, metadata={"doc": "gravity", "unit": "m/s^2"})
+    force_max: float = field(default=30.0, metadata={"doc": "bound of the force on the cart", "unit": "N"})
+    target_speed: float = field(default=1.0, metadata={"doc": "bound of the target's speed", "unit": "m/s"})
+    mu_max: float = field(default=1.0, metadata={"doc": "largest friction coefficient", "unit": "N s/m"})
+    x_max: float = field(default=30.0, metadata={"doc": "track half length (end stops)", "unit": "m"})
+    v_max: float = field(default=10.0, metadata={"doc": "cart speed limit", "unit": "m/s"})
+    theta_max: float = field(default=1.5, metadata={"doc": "angle at which the pole lies on the track",
+                                                    "unit": "rad"})
+    offset: float = field(default=0.5, metadata={"doc": "initial target offset: U(-offset, offset)",
+                                                 "unit": "m"})
+    integrator: str = field(default="euler", metadata={"doc": "'euler' (semi-implicit) or 'rk4'"})
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "integrator":
+                continue
+            value = getattr(self, f.name)
+            low_ok = value >= 0 if f.name in ("mu_max", "offset") else value > 0
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and low_ok):
+                raise ValueError(f"cartpole parameter {f.name} = {value!r}: expected a "
+                                 f"{'non-negative' if f.name in ('mu_max', 'offset') else 'positive'} number")
+        if self.integrator not in ("euler", "rk4"):
+            raise ValueError(f"cartpole parameter integrator = {self.integrator!r}: expected 'euler' or 'rk4'")
+        if self.theta_max >= math.pi / 2:
+            raise ValueError(f"cartpole parameter theta_max = {self.theta_max!r}: expected < pi/2 "
+                             "(the pole lies on the track before it is horizontal)")
+
+
+# --- dynamics ----------------------------------------------------------------------------------
+
+
+def _derivatives(p: CartPoleParams, v, theta, omega, force, mu):
+    """``(x'', theta'')`` of the paper's equations (Sec. 4.1); works on tensors and floats."""
+    sin, cos = (torch.sin, torch.cos) if isinstance(theta, torch.Tensor) else (math.sin, math.cos)
+    s, c = sin(theta), cos(theta)
+    acc = (force - mu * v + p.m_pole * p.length * omega**2 * s - p.m_pole * p.g * c * s) / (
+        p.m_cart + p.m_pole * s**2)
+    return acc, (p.g * s - c * acc) / p.length
+
+
+def _pole_accel(p: CartPoleParams, theta, acc):
+    """theta'' for a given cart acceleration (the pole's equation)."""
+    return (p.g * torch.sin(theta) - torch.cos(theta) * acc) / p.length
+
+
+def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
+    """One step of the mechanical state ``(x, v, theta, omega)`` with the speed limit.
+
+    Semi-implicit Euler: ``v' = v + dt a``, ``omega' = omega + dt alpha``, ``x' = x + dt v'``,
+    ``theta' = theta + dt omega'``. The speed limit clips ``v'``; the pole then feels the
+    acceleration the cart really had (``alpha`` from ``a_eff = (v' - v) / dt``), so the clip is an
+    impulse, not a hidden change of state. RK4 holds ``force`` and ``mu`` over the step and applies
+    the speed limit after it, with the matching impulse ``-cos(theta) dv / l`` on ``omega``.
+    """
+    if p.integrator == "euler":
+        acc, _ = _derivatives(p, v, theta, omega, force, mu)
+        v_new = leaky_clamp(v + dt * acc, -p.v_max, p.v_max)
+        omega_new = omega + dt * _pole_accel(p, theta, (v_new - v) / dt)
+        return x + dt * v_new, v_new, theta + dt * omega_new, omega_new
+
+    def f(state):
+        _, vv, th, om = state
+        acc, alpha = _derivatives(p, vv, th, om, force, mu)
+        return (vv, acc, om, alpha)
+
+    y = (x, v, theta, omega)
+    k1 = f(y)
+    k2 = f(tuple(a + dt / 2 * b for a, b in zip(y, k1)))
+    k3 = f(tuple(a + dt / 2 * b for a, b in zip(y, k2)))
+    k4 = f(tuple(a + dt * b for a, b in zip(y, k3)))
+    x_n, v_n, th_n, om_n = (a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+                            for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
+    v_clip = leaky_clamp(v_n, -p.v_max, p.v_max)
+    return x_n, v_clip, th_n, om_n - torch.cos(th_n) * (v_clip - v_n) / p.length
+
+
+def linearise(params: CartPoleParams, dt: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A [4, 4], B [4, 1])``: the step's Jacobian at the upright rest, state ``(x, v, theta, omega)``.
+
+    Taken by autograd through the plugin's own integrator (so the LQR is designed for the
+    discrete system that is simulated), with friction ``mu`` held fixed.
+
+    Example:
+        >>> A, B = linearise(CartPoleParams(), 0.05, 0.0)
+        >>> [round(float(b), 4) for b in B[:, 0]]  # force -> (x, v, theta, omega) after one step
+        [0.0025, 0.05, -0.005, -0.1]
+    """
+    def step(z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        out = _advance(params, dt, z[0], z[1], z[2], z[3], u[0], torch.tensor(mu, dtype=z.dtype))
+        return torch.stack(out)
+
+    z0, u0 = torch.zeros(4, dtype=torch.float64), torch.zeros(1, dtype=torch.float64)
+    A, B = torch.autograd.functional.jacobian(step, (z0, u0))
+    return A.numpy(), B.numpy()
+
+
+def dare_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, iterations: int = 20000,
+              tol: float = 1e-12) -> np.ndarray:
+    """Discrete LQR gain ``K [m, n]`` (``u = -K z``) by iterating the Riccati recursion to its fixed point.
+
+    Raises:
+        ValueError: the recursion did not converge (the pair is not stabilisable, or ``R`` is not
+            positive definite).
+
+    Example:
+        >>> K = dare_gain(np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]]), np.eye(2), np.eye(1))
+        >>> [round(float(k), 3) for k in K[0]]
+        [0.917, 1.636]
+    """
+    P = Q.copy()
+    for _ in range(iterations):
+        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        P_next = Q + A.T @ P @ (A - B @ K)
+        if np.max(np.abs(P_next - P)) <= tol * max(1.0, np.max(np.abs(P))):
+            return np.linalg.solve(R + B.T @ P_next @ B, B.T @ P_next @ A)
+        P = P_next
+    raise ValueError("dare_gain: the Riccati recursion did not converge")
+
+
+# --- the system --------------------------------------------------------------------------------
+
+
+class CartPole(System):
+    """Cart-pole that keeps ``|theta| < 0.2`` rad and ``|x - target| < 2`` m against friction and target.
+
+    Dynamics (paper, Sec. 4.1), with ``s = sin(theta)``, ``c = cos(theta)``::
+
+        x''     = (f - mu x' + m_p l theta'^2 s - m_p g c s) / (m_c + m_p s^2)
+        theta'' = (g s - c x'') / l
+
+    integrated by semi-implicit Euler (default) or RK4 (``integrator = "rk4"``); the target moves by
+    ``v_target dt``. Bounds: the cart stops inelastically at the track's ends ``|x| = x_max``
+    (the pole feels the impulse), its speed is limited to ``v_max`` (likewise), the target stays on
+    the track, and a pole that reaches ``|theta| = theta_max`` lies on the track for good
+    (``theta = +-theta_max``, ``omega = 0``): a fallen pole stays fallen and violates the angle
+    requirement at every later sample.
+
+    Args:
+        params: a :class:`CartPoleParams`, a mapping of its fields, or ``None`` (defaults).
+        dt: sampling period [s] (default 0.05, the paper's).
+
+    Raises:
+        ValueError: an unknown parameter or a bad value.
+    """
+
+    name = "cartpole"
+    description = ("cart-pole: keep |theta| < 0.2 rad and |x - target| < 2 m against adversarial "
+                   "friction and a moving target (paper Sec. 4.1)")
+    state_names = ("x", "v", "theta", "omega", "target", "v_target", "mu", "force")
+    signals = (
+        Signal("x", "m", "cart position"),
+        Signal("v", "m/s", "cart velocity"),
+        Signal("theta", "rad", "pole angle from upright"),
+        Signal("omega", "rad/s", "pole angular velocity"),
+        Signal("target", "m", "target position"),
+        Signal("dist", "m", "x - target"),
+        Signal("v_target", "m/s", "target velocity over the last step"),
+        Signal("mu", "N s/m", "friction coefficient over the last step"),
+        Signal("force", "N", "force on the cart over the last step"),
+    )
+    defender_obs = ("dist", "v", "theta", "omega", "v_target")
+    attacker_obs = ("dist", "v", "theta", "omega", "v_target", "mu")
+    noise_dim = 3
+    default_spec = SPEC_PATH
+    Params = CartPoleParams
+    default_hparams: Mapping[str, Any] = {
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 150,
+        "attacker_steps": 1, "defender_steps": 2, "batch_size": 256, "attacker_hidden": (10,),
+        "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
+        "grad_clip": None, "H_test": 200, "scripted_worst": True,
+        "scripted_envs": ("reversals", "runaway", "pulse"), "attackers": 4,
+        "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
+    }
+
+    def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
+        if params is None:
+            params = CartPoleParams()
+        elif isinstance(params, Mapping):
+            known = {f.name for f in fields(CartPoleParams)}
+            unknown = sorted(set(params) - known)
+            if unknown:
+                raise ValueError(f"cartpole: unknown parameter(s) {unknown}; known: {sorted(known)}")
+            params = CartPoleParams(**params)
+        elif not isinstance(params, CartPoleParams):
+            raise ValueError(f"cartpole: params must be a CartPoleParams or a mapping, got {type(params).__name__}")
+        dt = 0.05 if dt is None else dt
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"cartpole: dt must be a positive number, got {dt!r}")
+        self.params, self.dt = params, float(dt)
+        p = params
+        self.defender_action = ActionSpace(("force",), (-p.force_max,), (p.force_max,), ("N",))
+        self.attacker_action = ActionSpace(("mu", "v_target"), (0.0, -p.target_speed),
+                                           (p.mu_max, p.target_speed), ("N s/m", "m/s"))
+
+    def __repr__(self) -> str:
+        return f"CartPole(params={self.params!r}, dt={self.dt!r})"
+
+    # --- dynamics -------------------------------------------------------------------------
+
+    def step(self, state: torch.Tensor, u_a: torch.Tensor, u_e: torch.Tensor, t: float) -> torch.Tensor:
+        """Next state ``[B, 8]`` from ``state [B, 8]``, force ``u_a [B, 1]``, ``(mu, v_target)`` ``u_e [B, 2]``.
+
+        Example:
+            >>> s = torch.tensor([[0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]], dtype=torch.float64)
+            >>> u_a, u_e = torch.tensor([[0.0]], dtype=torch.float64), torch.tensor([[0.0, 1.0]], dtype=torch.float64)
+            >>> [round(x, 6) for x in CartPole().step(s, u_a, u_e, 0.0)[0].tolist()]
+            [-0.000243, -0.004868, 0.105381, 0.107623, 0.05, 1.0, 0.0, 0.0]
+        """
+        p, dt = self.params, self.dt
+        x, v, theta, omega, target = state[..., :5].unbind(-1)
+        force = leaky_clamp(u_a[..., 0], -p.force_max, p.force_max)
+        mu = leaky_clamp(u_e[..., 0], 0.0, p.mu_max)
+        v_target = leaky_clamp(u_e[..., 1], -p.target_speed, p.target_speed)
+        x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
+        # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
+        at_end = x_n.abs() >= p.x_max
+        om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
+        v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
+        x_n = x_n.clamp(-p.x_max, p.x_max)
+        # A pole that reaches theta_max lies on the track: it stays there (the largest force
+        # cannot lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
+        was_down = theta.abs() >= p.theta_max
+        fallen = was_down | (th_n.abs() >= p.theta_max)
+        side = torch.sign(torch.where(was_down, theta, th_n))
+        th_n = torch.where(fallen, side * p.theta_max, th_n)
+        om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
+        target_n = (target + dt * v_target).clamp(-p.x_max, p.x_max)
+        return torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
+
+    def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
+        """``(x - target, v, theta, omega, v_target)`` ``[B, 5]`` (translation invariant)."""
+        return torch.stack((state[..., 0] - state[..., 4], state[..., 1], state[..., 2],
+                            state[..., 3], state[..., 5]), dim=-1)
+
+    def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
+        """The defender's observation plus the last friction coefficient, ``[B, 6]``."""
+        return torch.cat((self.observe_defender(state), state[..., 6:7]), dim=-1)
+
+    def _scale(self, like: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        p = self.params
+        centre = torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, p.mu_max / 2][:n], dtype=like.dtype, device=like.device)
+        scale = torch.tensor([DIST_REQ, 2.0, THETA_REQ, 2.0, max(p.target_speed, 1e-6),
+                              max(p.mu_max / 2, 1e-6)][:n], dtype=like.dtype, device=like.device)
+        return centre, scale
+
+    def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Distance by 2 m, speeds by 2 m/s (cart) and ``target_speed``, angle by 0.2 rad, omega by 2 rad/s."""
+        centre, scale = self._scale(obs, 5)
+        return (obs - centre) / scale
+
+    def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """As the defender's, and ``mu`` from ``[0, mu_max]`` to ``[-1, 1]``."""
+        centre, scale = self._scale(obs, 6)
+        return (obs - centre) / scale
+
+    def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""
+        out = {name: trajectory[..., i] for i, name in enumerate(self.state_names)}
+        out["dist"] = out["x"] - out["target"]
+        return out
+
+    # --- initial states -------------------------------------------------------------------
+
+    def sample_initial(
+        self, n: int, generator: torch.Generator, split: str = "train", dtype: torch.dtype = torch.float32
+    ) -> torch.Tensor:
+        """``n`` initial states ``[n, 8]``, the same distribution for both splits (paper, App. B).
+
+        ``x ~ U(-1, 1)`` m, ``v ~ U(-1, 1)`` m/s, ``theta ~ U(-0.1, 0.1)`` rad,
+        ``omega ~ U(-1, 1)`` rad/s, ``target = x + U(-offset, offset)``; the last target
+        velocity, friction and force are 0.
+
+        Raises:
+            ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
+        """
+        if split not in ("train", "test"):
+            raise ValueError(f"CartPole.sample_initial: split must be 'train' or 'test', got {split!r}")
+        if n < 0:
+            raise ValueError(f"CartPole.sample_initial: n must be >= 0, got {n}")
+        u = 2 * torch.rand(n, 5, generator=generator, dtype=dtype, device=generator.device) - 1
+        half = torch.tensor([1.0, 1.0, 0.1, 1.0, self.params.offset], dtype=dtype, device=u.device)
+        x, v, theta, omega, off = (u * half).unbind(-1)
+        zero = torch.zeros_like(x)
+        return torch.stack((x, v, theta, omega, x + off, zero, zero, zero), dim=-1)
+
+    # --- baselines and scripted environments ----------------------------------------------
+
+    def lqr_gain(self, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0), r: float = 1.0) -> np.ndarray:
+        """LQR gain ``[4]`` on ``(x - target, v - v_target, theta, omega)`` for the discrete linearisation.
+
+        The design model has the friction at the middle of its range, ``mu_max / 2``.
+
+        Example:
+            >>> [round(float(k), 2) for k in CartPole().lqr_gain()]
+            [-0.77, -2.26, -26.33, -5.17]
+        """
+        A, B = linearise(self.params, self.dt, self.params.mu_max / 2)
+        return dare_gain(A, B, np.diag(q), np.array([[r]]))[0]
+
+    def baselines(self) -> dict[str, Controller]:
+        """``lqr`` (plain LQR tracking) and ``lqr_smc`` (LQR + sliding mode + position correction).
+
+        Gains tuned for these bounds, see docs/cartpole.md ("Baselines").
+        """
+        return {
+            "lqr": LQRTracking(self, q=LQR_Q, r=LQR_R),
+            "lqr_smc": LQRSlidingMode(self, **SMC_TUNED),
+        }
+
+    def scripted_environments(self) -> dict[str, Environment]:
+        """Targets and frictions that ignore the cart (see :class:`ScriptedTarget`)."""
+        return {name: ScriptedTarget(name, self) for name in ScriptedTarget.PROFILES}
+
+    # --- honest evaluation ----------------------------------------------------------------
+
+    def certify(self, initial: torch.Tensor, steps: int) -> torch.Tensor:
+        """LOST or UNDETERMINED per initial state ``[N, 8]`` over samples ``0..steps``.
+
+        LOST: against a target that runs off at full speed (either way), every defender loses the
+        pole or the target; the proof bounds the motion of ``q = x + l theta`` by a double
+        integrator whenever ``|theta| < 0.2`` (docs/cartpole.md, "Certification"). It is a proof
+        for the semi-implicit Euler scheme only (with ``rk4`` nothing is certified). No state is
+        certified VIABLE: no proof is implemented, and none is claimed from failed attacks.
+
+        Example:
+            >>> s = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ...                   [0.0, 1.0, 0.1, 1.0, -0.5, 0.0, 0.0, 0.0]], dtype=torch.float64)
+            >>> CartPole({"target_speed": 2.0}).certify(s, 200).tolist()  # at rest; racing away
+            [0, 2]
+            >>> CartPole().certify(s, 200).tolist()  # at 1 m/s neither is provably lost
+            [0, 0]
+        """
+        codes = np.full(initial.shape[0], UNDETERMINED, dtype=np.int64)
+        if self.params.integrator == "euler" and initial.shape[0]:
+            s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, len(self.state_names))
+            codes[self._lost(s, steps)] = LOST
+        return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
+
+    def pole_mass_bound(self, omega0: np.ndarray) -> np.ndarray:
+        """``B [N]``: a bound on ``|p[k+1] - p[k]| / dt`` (``p = v + l omega``) while ``|theta| <= 0.2``.
+
+        ``p[k+1] - p[k] = dt (g sin(theta) + (1 - cos(theta)) a_eff)`` for the Euler scheme, with
+        ``|a_eff| <= (F + mu_max v_max + m_p l Omega^2 sin(0.2) + m_p g sin(0.2) cos(0.2)) / m_c`` and
+        ``Omega = max(|omega0|, 2 * 0.2 / dt)`` (``omega[k+1] = (theta[k+1] - theta[k]) / dt``).
+        """
+        p, tb = self.params, THETA_REQ
+        big_omega = np.maximum(np.abs(omega0), 2 * tb / self.dt)
+        a_max = (p.force_max + p.mu_max * p.v_max + p.m_pole * p.length * big_omega**2 * math.sin(tb)
+                 + p.m_pole * p.g * math.sin(tb) * math.cos(tb)) / p.m_cart
+        return p.g * math.sin(tb) + (1 - math.cos(tb)) * a_max
+
+    def _lost(self, s: np.ndarray, steps: int) -> np.ndarray:
+        """Which states a target at constant full speed (either way) defeats whatever the defender does."""
+        p, dt = self.params, self.dt
+        bound = self.pole_mass_bound(s[:, 3])
+        reach = DIST_REQ + p.length * THETA_REQ  # |x - target| < 2 and |theta| < 0.2 => |q - target| < reach
+        lost = np.zeros(s.shape[0], dtype=bool)
+        k = np.arange(steps + 1)
+        for u in (p.target_speed, -p.target_speed):
+            target = s[:, 4:5] + dt * u * k[None, :]
+            # The argument needs no end stop and no target clamp: only samples well inside the track.
+            inside = np.abs(target) <= p.x_max - reach - 1e-6
+            inside = np.cumprod(inside, axis=1).astype(bool)
+            r0 = s[:, 0] + p.length * s[:, 2] - s[:, 4]
+            w0 = s[:, 1] + p.length * s[:, 3] - u
+            # w[k] = w0 -+ k dt B; r[k] = r0 + dt sum_{j=1..k} w[j] (full "braking" both ways).
+            tri = dt * dt * k * (k + 1) / 2
+            r_low = r0[:, None] + dt * k[None, :] * w0[:, None] - tri[None, :] * bound[:, None]
+            r_high = r0[:, None] + dt * k[None, :] * w0[:, None] + tri[None, :] * bound[:, None]
+            out = (r_low > reach + _CERT_TOL) | (r_high < -reach - _CERT_TOL)
+            lost |= (out & inside).any(axis=1)
+        return lost
+
+    # --- presentation ---------------------------------------------------------------------
+
+    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
+        """Cart and target positions, distance and angle (allowed bands shaded), force and friction."""
+        axes = figure.subplots(5, 1, sharex=True)
+        ax_x, ax_d, ax_th, ax_f, ax_mu = axes
+        ax_d.axhspan(-DIST_REQ, DIST_REQ, color="tab:green", alpha=0.12, label="allowed")
+        ax_th.axhspan(-THETA_REQ, THETA_REQ, color="tab:green", alpha=0.12, label="allowed")
+        for i, (label, run) in enumerate(runs.items()):
+            colour = f"C{i}"
+            ax_x.plot(time, run["x"], color=colour, label=f"{label}: cart")
+            ax_x.plot(time, run["target"], color=colour, linestyle="--", alpha=0.7, label=f"{label}: target")
+            ax_d.plot(time, run["dist"], color=colour, label=label)
+            ax_th.plot(time, run["theta"], color=colour, label=label)
+            u_a, u_e = np.asarray(run["u_a"]), np.asarray(run["u_e"])
+            ax_f.step(time[:-1], u_a[:, 0], where="post", color=colour, label=label)
+            ax_mu.step(time[:-1], u_e[:, 0], where="post", color=colour, label=label)
+        ax_x.set_ylabel("x, target [m]")
+        ax_d.set_ylabel("x - target [m]")
+        ax_th.set_ylabel("theta [rad]")
+        ax_f.set_ylabel("force [N]")
+        ax_mu.set_ylabel("mu [N s/m]")
+        ax_mu.set_xlabel("time [s]")
+        ax_x.legend(loc="best", fontsize="small")
+        ax_d.legend(loc="best", fontsize="small")
+        for ax in axes:
+            ax.grid(alpha=0.3)
+
+
+# --- classical controllers -------------------------------------------------------------------
+
+#: LQR weights on (x - target, v - v_target, theta, omega) and the force, chosen by the grid
+#: search in benchmarks/cartpole_baselines.py (docs/cartpole.md, "Baselines").
+LQR_Q: tuple[float, float, float, float] = (1.0, 3.0, 1000.0, 1.0)
+LQR_R: float = 0.1
+#: LQR + sliding mode + position correction, tuned the same way.
+SMC_TUNED: dict[str, Any] = {"q": (10.0, 10.0, 1000.0, 1.0), "r": 0.1, "clip_dist": 0.5, "clip_speed": 1.0,
+                             "smc_gain": 5.0, "dead_zone": 0.1, "ramp": 0.6, "kp": 0.0, "kv": 1.0}
+
+
+class LQRTracking(Controller):
+    """LQR tracking: ``f = -K (x - target, v - v_target, theta, omega)``, clipped to the force box.
+
+    ``K`` is the discrete LQR gain of the step's linearisation (:meth:`CartPole.lqr_gain`);
+    ``v_target`` is the target's velocity over the last step (observed). ``clip_dist`` and
+    ``clip_speed`` saturate the two tracking errors before the gain (an outer loop that never
+    asks for a large tilt: a linear LQR far from the target leans the pole past 0.2 rad to get
+    there fast); infinite by default, which is the plain LQR.
+
+    Example:
+        >>> sys = CartPole()
+        >>> c = LQRTracking(sys)
+        >>> s = torch.tensor([[0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0]], dtype=torch.float64)
+        >>> round(c.act(s, sys.observe_defender(s), 0, c.reset(s))[0].item(), 3)  # pole leans +x: push +x
+        1.316
+    """
+
+    def __init__(self, system: CartPole, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+                 r: float = 1.0, clip_dist: float = math.inf, clip_speed: float = math.inf) -> None:
+        self.system, self.K = system, torch.as_tensor(system.lqr_gain(q, r))
+        self.clip_dist, self.clip_speed = clip_dist, clip_speed
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
+        return None
+
+    def feedback(self, obs: torch.Tensor) -> torch.Tensor:
+        """``-K z`` ``[B]`` for observations ``[B, 5]`` (unclipped)."""
+        dist, v, theta, omega, v_target = obs.unbind(-1)
+        z = torch.stack((dist.clamp(-self.clip_dist, self.clip_dist),
+                         (v - v_target).clamp(-self.clip_speed, self.clip_speed), theta, omega), dim=-1)
+        return -(z @ self.K.to(obs))
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
+        return self.system.defender_action.clip(self.feedback(obs)[:, None]), None
+
+
+class LQRSlidingMode(LQRTracking):
+    """The reference's classical controller: LQR + a sliding-mode term + a position correction.
+
+    ``f = -K z + F_s ramp(sigma) + kp (target - x) + kv (v_target - v)``, clipped to the box, with
+    the sliding variable ``sigma = theta + omega`` and ``ramp(sigma) = sign(sigma) clip((|sigma| -
+    dead_zone) / (ramp - dead_zone), 0, 1)``: nothing inside the dead zone, full ``F_s`` from
+    ``|sigma| >= ramp``. The position correction's sign follows the LQR's position gain
+    (non-minimum phase: the cart first moves away to tilt the pole towards the target).
+    """
+
+    def __init__(self, system: CartPole, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+                 r: float = 1.0, clip_dist: float = math.inf, clip_speed: float = math.inf,
+                 smc_gain: float = 30.0, dead_zone: float = 0.1, ramp: float = 0.6,
+                 kp: float = 0.0, kv: float = 0.0) -> None:
+        super().__init__(system, q, r, clip_dist, clip_speed)
+        if not 0 <= dead_zone < ramp:
+            raise ValueError(f"LQRSlidingMode: need 0 <= dead_zone < ramp, got {dead_zone}, {ramp}")
+        self.smc_gain, self.dead_zone, self.ramp, self.kp, self.kv = smc_gain, dead_zone, ramp, kp, kv
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
+        dist, v, theta, omega, v_target = obs.unbind(-1)
+        sigma = theta + omega
+        level = ((sigma.abs() - self.dead_zone) / (self.ramp - self.dead_zone)).clamp(0.0, 1.0)
+        u = (self.feedback(obs) + self.smc_gain * torch.sign(sigma) * level
+             + self.kp * dist + self.kv * (v - v_target))
+        return self.system.defender_action.clip(u[:, None]), None
+
+
+# --- scripted environments ---------------------------------------------------------------------
+
+
+class ScriptedTarget(Environment):
+    """A friction and target-velocity profile that ignores the cart: one of :attr:`PROFILES`.
+
+    With ``V = target_speed`` and ``M = mu_max``:
+
+    ================ ==========================================================================
+    profile          friction ``mu`` and target velocity
+    ================ ==========================================================================
+    ``still``        no friction, target at rest
+    ``pulse``        ``mu = M (1 + sin(2 pi t / 3)) / 2``, ``v_target = V sin(2 pi t / 4)``
+                     (the paper's "pulse")
+    ``random``       smooth random profiles: sums of 3 sinusoids (0.05-0.5 Hz), drawn per rollout
+    ``reversals``    ``v_target = +-V``, reversing every ``REVERSAL_HALF_PERIOD`` s (the worst
+                     period of the study), ``mu = M``
+    ``reversals_free`` the same reversals without friction
+    ``runaway``      ``v_target`` at full speed away from the cart's initial velocity, ``mu = M``
+    ================ ==========================================================================
+
+    Example:
+        >>> sys = CartPole()
+        >>> env = ScriptedTarget("reversals", sys)
+        >>> s = torch.zeros(2, 8)
+        >>> env.act(s, sys.observe_attacker(s), 0, env.reset(s))[0].tolist()
+        [[1.0, 1.0], [1.0, 1.0]]
+    """
+
+    PROFILES = ("still", "pulse", "random", "reversals", "reversals_free", "runaway")
+
+    def __init__(self, profile: str, system: CartPole) -> None:
+        if profile not in self.PROFILES:
+            raise ValueError(f"ScriptedTarget: unknown profile {profile!r}; known: {', '.join(self.PROFILES)}")
+        self.profile, self.system = profile, system
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
+        like = dict(dtype=state.dtype, device=state.device)
+        if self.profile == "runaway":
+            # Away from where the cart is heading (the harder direction to follow).
+            direction = -torch.sign(state[:, 1] + self.system.params.length * state[:, 3])
+            return torch.where(direction == 0, torch.ones_like(direction), direction)
+        if self.profile != "random":
+            return None
+        gen = generator if generator is not None else torch.Generator().manual_seed(0)
+        draw = torch.rand(state.shape[0], 2, 3, 3, generator=gen, dtype=torch.float64, device=gen.device)
+        amplitude = (0.2 + 0.8 * draw[..., 0]) / 3      # each sinusoid up to 1/3 of the half range
+        frequency = 0.05 + 0.45 * draw[..., 1]          # Hz
+        phase = 2 * math.pi * draw[..., 2]
+        return tuple(t.to(**like) for t in (amplitude, frequency, phase))
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
+        p = self.system.params
+        V, M, t = p.target_speed, p.mu_max, step * self.system.dt
+        batch = state.shape[0]
+        if self.profile == "random":
+            amplitude, frequency, phase = memory
+            wave = (amplitude * torch.sin(2 * math.pi * frequency * t + phase)).sum(-1)  # [B, 2] in [-1, 1]
+            u = torch.stack((M * (1 + wave[:, 0]) / 2, V * wave[:, 1]), dim=-1)
+            return self.system.attacker_action.clip(u), memory
+        if self.profile == "runaway":
+            return torch.stack((torch.full_like(memory, M), V * memory), dim=-1), memory
+        if self.profile == "still":
+            mu, vt = 0.0, 0.0
+        elif self.profile == "pulse":
+            mu, vt = M * (1 + math.sin(2 * math.pi * t / 3)) / 2, V * math.sin(2 * math.pi * t / 4)
+        else:
+            sign = 1.0 if math.floor(t / REVERSAL_HALF_PERIOD + 1e-9) % 2 == 0 else -1.0
+            mu, vt = (M if self.profile == "reversals" else 0.0), sign * V
+        return state.new_tensor([mu, vt]).expand(batch, 2).clone(), memory
+
+
+#: Half period [s] of the scripted reversals: the worst one for the best baseline in the study.
+REVERSAL_HALF_PERIOD = 2.0
