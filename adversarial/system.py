@@ -30,19 +30,26 @@ and :func:`adversarial.check_system` tests it for conformance.
 from __future__ import annotations
 
 import abc
+import functools
+import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
+
+from adversarial.errors import ConfigError
+from adversarial.params import build
+from adversarial.plotting import default_panels, plot_runs, spec_thresholds
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
     "VIABLE", "LOST", "UNDETERMINED",
-    "ActionSpace", "Controller", "Environment", "Signal", "System",
+    "ActionSpace", "Controller", "Environment", "NoParams", "Signal", "System", "clip_into",
+    "squash_into",
 ]
 
 # Certification codes returned by System.certify (one per test state).
@@ -56,6 +63,35 @@ class Signal:
     name: str
     unit: str = ""
     description: str = ""
+
+
+def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Map unbounded ``raw [B, dim]`` into ``[low, high]``: ``mid + half * tanh(raw)``.
+
+    ``low`` and ``high`` broadcast against ``raw`` (``[dim]`` for a fixed box, ``[B, dim]`` for a
+    state-dependent one, see :meth:`System.action_bounds`). The one squash of the project: the
+    networks of :mod:`adversarial.policies` and :meth:`ActionSpace.squash` both use it.
+
+    Example:
+        >>> squash_into(torch.tensor([[0.0, 50.0]]), torch.tensor([-1.0, 0.0]), torch.tensor([3.0, 2.0]))
+        tensor([[1., 2.]])
+    """
+    mid, half = (high + low) / 2, (high - low) / 2
+    return mid + half * torch.tanh(raw)
+
+
+def clip_into(u: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Clamp ``u [B, dim]`` into ``[low, high]`` (broadcast as in :func:`squash_into`)."""
+    return torch.maximum(torch.minimum(u, high), low)
+
+
+@functools.lru_cache(maxsize=256)
+def _box(low: tuple[float, ...], high: tuple[float, ...], dtype: torch.dtype, device: torch.device
+         ) -> tuple[torch.Tensor, torch.Tensor]:
+    # Cached: a rollout asks for the same box every step; building two tensors each time costs
+    # as much as the arithmetic of a small system. The tensors are shared: never write into them.
+    return (torch.tensor(low, dtype=dtype, device=device),
+            torch.tensor(high, dtype=dtype, device=device))
 
 
 @dataclass(frozen=True)
@@ -84,11 +120,9 @@ class ActionSpace:
         return len(self.names)
 
     def bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(low, high)`` as tensors of shape ``[dim]`` with ``like``'s dtype and device."""
-        return (
-            torch.tensor(self.low, dtype=like.dtype, device=like.device),
-            torch.tensor(self.high, dtype=like.dtype, device=like.device),
-        )
+        """``(low, high)`` as tensors of shape ``[dim]`` with ``like``'s dtype and device (shared,
+        read-only)."""
+        return _box(tuple(self.low), tuple(self.high), like.dtype, like.device)
 
     def squash(self, raw: torch.Tensor) -> torch.Tensor:
         """Map unbounded ``raw [B, dim]`` into the box: ``mid + half * tanh(raw)``.
@@ -97,14 +131,11 @@ class ActionSpace:
         of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
         slope in physical units would ask it to grow its weights tenfold first.
         """
-        low, high = self.bounds(raw)
-        mid, half = (high + low) / 2, (high - low) / 2
-        return mid + half * torch.tanh(raw)
+        return squash_into(raw, *self.bounds(raw))
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:
         """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""
-        low, high = self.bounds(u)
-        return torch.maximum(torch.minimum(u, high), low)
+        return clip_into(u, *self.bounds(u))
 
 
 class Controller(abc.ABC):
@@ -132,14 +163,20 @@ class Environment(Controller):
     """
 
 
-@dataclass
+@dataclass(frozen=True)
+class NoParams:
+    """The parameters of a system that has none."""
+
+
 class System(abc.ABC):
     """Base class of every system plugin.
 
-    Subclasses set the class attributes and implement the abstract methods. Instances hold the
-    resolved parameters (``dt`` and physical constants), never rollout state.
+    Subclasses set the declarations and implement the abstract methods. Instances hold the
+    resolved parameters (``dt`` and the physical constants ``params``), never rollout state.
 
-    Class attributes every plugin sets:
+    Declarations (class attributes are the simple way; a plugin whose declarations depend on its
+    parameters sets them per instance in ``__init__`` after ``super().__init__``, or as
+    properties -- the CLIs read them only from the instance):
         name: short name used on the command line (``advtrain --plugin NAME``).
         description: one line, shown by ``advtrain --list-plugins``.
         state_names: names of the state components, in order (``[B, S]``).
@@ -149,23 +186,68 @@ class System(abc.ABC):
         noise_dim: dimension of the attacker's noise ``z ~ N(0, I)``.
         default_spec: path of the default spec file (``.stl``).
         default_hparams: training hyperparameters (see ``adversarial.config``) this system
-            prefers: ``dt, H, h, iterations, attacker_steps, defender_steps, batch_size, ...``.
+            prefers: ``H, h, iterations, attacker_steps, defender_steps, batch_size, ...``
+            (not ``dt``: that is the attribute below).
+
+    Class attributes with defaults:
+        dt: the default sampling period, in the plugin's time unit (0.05 s unless the plugin says
+            otherwise); ``advtrain --dt`` or the ``dt`` hyperparameter overrides it explicitly.
+        Params: a frozen dataclass of the physical constants (typed, defaults, documented with
+            ``field(metadata={"doc": ..., "unit": ...})``, range checks in its ``__post_init__``
+            raising ``ValueError``); default :class:`NoParams`.
+        evaluation_params: names of the ``Params`` fields ``adveval --system`` may change: the
+            trained networks still fit a system that differs only in these (default: none).
+        time_unit: the unit of ``dt`` and of the time axis (default ``"s"``; a thermostat in
+            minutes says ``"min"``). Plots label time with it.
+
+    Args:
+        params: a ``Params`` instance, or a mapping of field name -> value (strings are parsed
+            as the field's type), or ``None`` for the defaults.
+        dt: the sampling period (``None``: the class's ``dt``).
+
+    Raises:
+        ConfigError: an unknown parameter, a value of the wrong type, one that ``Params``
+            refuses, or a ``dt`` that is not a positive number.
+
+    A plugin whose action box depends on the state (a motor's torque limit falls with its
+    speed) overrides :meth:`action_bounds`; the declared :class:`ActionSpace` is then the
+    envelope of every state's box.
+
+    A plugin that overrides ``__init__`` keeps this signature, ``(params=None, *, dt=None)``:
+    :func:`adversarial.registry.make_system` creates every plugin that way.
     """
 
     name: ClassVar[str]
     description: ClassVar[str]
-    state_names: ClassVar[tuple[str, ...]]
-    signals: ClassVar[tuple[Signal, ...]]
-    defender_action: ClassVar[ActionSpace]
-    attacker_action: ClassVar[ActionSpace]
-    defender_obs: ClassVar[tuple[str, ...]]
-    attacker_obs: ClassVar[tuple[str, ...]]
-    noise_dim: ClassVar[int] = 2
-    default_spec: ClassVar[Path]
-    default_hparams: ClassVar[Mapping[str, Any]] = {}
+    state_names: tuple[str, ...]
+    signals: tuple[Signal, ...]
+    defender_action: ActionSpace
+    attacker_action: ActionSpace
+    defender_obs: tuple[str, ...]
+    attacker_obs: tuple[str, ...]
+    noise_dim: int = 2
+    default_spec: Path
+    default_hparams: Mapping[str, Any] = {}
+    time_unit: str = "s"
 
     dt: float = 0.05
-    params: dict[str, float] = field(default_factory=dict)
+    Params: ClassVar[type] = NoParams
+    evaluation_params: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
+        label = f"{getattr(self, 'name', type(self).__name__)} system parameter"
+        params_cls = type(self).Params
+        if params is None or isinstance(params, params_cls):
+            self.params = params if params is not None else build(params_cls, {}, where="", what=label)
+        elif isinstance(params, Mapping):
+            self.params = build(params_cls, params, where="", what=label)
+        else:
+            raise ConfigError(f"{label}s: expected a {params_cls.__name__} or a mapping, "
+                              f"got {type(params).__name__}")
+        self.dt = _check_dt(type(self).dt if dt is None else dt, getattr(self, "name", ""))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(params={self.params!r}, dt={self.dt!r})"
 
     # --- dynamics -------------------------------------------------------------------------
 
@@ -186,6 +268,36 @@ class System(abc.ABC):
     @abc.abstractmethod
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """STL signals of a trajectory ``[B, T, S]``: name -> ``[B, T]``, one per ``signals``."""
+
+    # --- action boxes --------------------------------------------------------------------
+
+    def action_space(self, player: str) -> ActionSpace:
+        """The declared box of ``player`` (``"defender"`` or ``"attacker"``)."""
+        if player == "defender":
+            return self.defender_action
+        if player == "attacker":
+            return self.attacker_action
+        raise ValueError(f"player must be 'defender' or 'attacker', got {player!r}")
+
+    def action_bounds(self, state: torch.Tensor, player: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(low, high)`` of ``player``'s admissible actions in ``state [B, S]``.
+
+        Each broadcasts to ``[B, dim]``. The default is the declared, fixed box (shape ``[dim]``);
+        a plugin whose box depends on the state returns ``[B, dim]`` tensors, inside the declared
+        box (the envelope) and differentiable or not as it likes. Every player honours it: the
+        networks squash into it (:func:`squash_into`), the shared scripted environments and PID
+        (:mod:`adversarial.profiles`, :mod:`adversarial.pid`) clip into it, the rollout's guard
+        rejects actions outside it.
+
+        Example:
+            >>> class Motor(System):  # doctest: +SKIP
+            ...     def action_bounds(self, state, player):
+            ...         if player == "attacker":
+            ...             return super().action_bounds(state, player)
+            ...         limit = torque_limit(state[:, 1:2])  # [B, 1], falls with speed
+            ...         return -limit, limit
+        """
+        return self.action_space(player).bounds(state)
 
     def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
         """Scale defender observations to order one for the network (default: identity)."""
@@ -227,39 +339,38 @@ class System(abc.ABC):
     # --- presentation ---------------------------------------------------------------------
 
     def plot_trajectory(
-        self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]
+        self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]], spec: Any = None
     ) -> None:
         """Draw trajectories of several controllers side by side on ``figure`` (matplotlib).
 
         Args:
             figure: an empty figure to draw on (the caller saves it).
-            time: ``[T]`` time stamps in seconds.
+            time: ``[T]`` time stamps, in :attr:`time_unit`.
             runs: label (``"defender"``, a baseline's name...) -> arrays by name: every signal of
                 :attr:`signals` (``[T]``), plus ``"u_a"`` and ``"u_e"`` (``[T-1, A]`` / ``[T-1, E]``).
+            spec: the spec evaluated (``None``: no thresholds drawn).
 
-        The default draws one panel per signal and one per action component; plugins override
-        it to add bounds, shading and units (as in the paper's figures).
+        The default (:func:`adversarial.plotting.plot_runs` with
+        :func:`~adversarial.plotting.default_panels`) draws one panel per signal and one per
+        action component, labelled with the declared units, the spec's thresholds on the
+        signals they constrain and the action boxes. A plugin overrides it to group panels
+        (call ``plot_runs`` with its own :class:`~adversarial.plotting.Panel` list).
         """
-        names = [s.name for s in self.signals]
-        actions = [("u_a", i, n) for i, n in enumerate(self.defender_action.names)]
-        actions += [("u_e", i, n) for i, n in enumerate(self.attacker_action.names)]
-        axes = figure.subplots(len(names) + len(actions), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, name in zip(axes, names):
-            for label, run in runs.items():
-                ax.plot(time, run[name], label=label)
-            ax.set_ylabel(name)
-        for ax, (key, i, name) in zip(axes[len(names):], actions):
-            for label, run in runs.items():
-                ax.step(time[:-1], run[key][:, i], where="post", label=label)
-            ax.set_ylabel(name)
-        axes[0].legend(loc="best")
-        axes[-1].set_xlabel("time [s]")
+        plot_runs(figure, time, runs, default_panels(self), self,
+                  thresholds=spec_thresholds(spec) if spec is not None else ())
 
     # --- helpers for subclasses -----------------------------------------------------------
 
-    @classmethod
-    def signal_names(cls) -> tuple[str, ...]:
-        return tuple(s.name for s in cls.signals)
+    def signal_names(self) -> tuple[str, ...]:
+        """The names of :attr:`signals`, in order."""
+        return tuple(s.name for s in self.signals)
+
+
+def _check_dt(dt: Any, name: str) -> float:
+    ok = isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0
+    if not ok:
+        raise ConfigError(f"dt = {dt!r} ({name or 'system'}): expected a positive number")
+    return float(dt)
 
 
 ControllerFactory = Callable[[System], Controller]
