@@ -10,8 +10,8 @@ the best of the tuned controllers against a square-wave target ``+-V`` (with fri
 
 Usage::
 
-    python benchmarks/cartpole_study.py tune  [--speed 1.0] [--states 300]
-    python benchmarks/cartpole_study.py speed [--states 300]
+    python benchmarks/cartpole_study.py tune  [--speed 1.0] [--states 100]
+    python benchmarks/cartpole_study.py speed [--states 100]
 
 Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
 """
@@ -87,14 +87,6 @@ def satisfied(system: CartPole, states: torch.Tensor) -> torch.Tensor:
     return ((sig["theta"].abs() < THETA_REQ) & (sig["dist"].abs() < DIST_REQ)).all(dim=1)
 
 
-def scenarios(system: CartPole, halves=(0.5, 1.0, 2.0, 3.0, 5.0)) -> list[tuple[str, float, float, float]]:
-    """(name, half period, mu, first sign) of the worst-case square waves (runaway = an infinite half)."""
-    out = []
-    for half, mu, sign in itertools.product((*halves, math.inf), (0.0, system.params.mu_max), (1.0, -1.0)):
-        out.append((f"P/2={half:g} mu={mu:g} {'+' if sign > 0 else '-'}", half, mu, sign))
-    return out
-
-
 def score(system: CartPole, rows: list[dict], initial: torch.Tensor, cases) -> torch.Tensor:
     """``[len(rows), len(cases)]`` satisfied fractions, one batched rollout per case."""
     n, m = initial.shape[0], len(rows)
@@ -111,9 +103,11 @@ def score(system: CartPole, rows: list[dict], initial: torch.Tensor, cases) -> t
 
 
 def lqr_grid() -> list[dict]:
+    """648 LQR tunings: weights, and saturations of the two tracking errors (inf: plain LQR)."""
     rows = []
-    for qx, qv, qt, r in itertools.product((1, 5, 20, 50, 100), (1, 5, 20), (1, 10, 100), (0.01, 0.1, 1.0)):
-        rows.append({"q": (qx, qv, qt, 1.0), "r": r})
+    for qx, qv, qt, r, cd, cv in itertools.product((0.3, 1, 3, 10), (1, 3, 10), (10, 100, 1000), (0.1, 1.0),
+                                                   (math.inf, 0.5, 1.0), (math.inf, 0.5, 1.0)):
+        rows.append({"q": (qx, qv, qt, 1.0), "r": r, "clip_dist": cd, "clip_speed": cv})
     return rows
 
 
@@ -125,43 +119,59 @@ def study_grid() -> list[dict]:
     return rows
 
 
-def smc_grid(base: list[dict]) -> list[dict]:
+#: The best saturated LQR of ``lqr_grid`` at 1 m/s and two neighbours: the bases of ``smc_grid``.
+SMC_BASES = ({"q": (10, 10, 1000, 1.0), "r": 0.1, "clip_dist": 0.5, "clip_speed": 1.0},
+             {"q": (3, 10, 1000, 1.0), "r": 0.1, "clip_dist": 0.5, "clip_speed": 1.0},
+             {"q": (10, 10, 1000, 1.0), "r": 0.1, "clip_dist": 0.5, "clip_speed": 0.5})
+
+
+def smc_grid() -> list[dict]:
+    """Sliding-mode gain, dead zone, ramp end and position correction on each base (gain 0: none)."""
     rows = []
-    for b, gain, dead, ramp, kp, kv in itertools.product(base, (5.0, 15.0, 30.0), (0.05, 0.1), (0.3, 0.6),
-                                                         (0.0, 1.0, 3.0), (0.0, 1.0)):
-        rows.append({**b, "smc_gain": gain, "dead_zone": dead, "ramp": ramp, "kp": kp, "kv": kv})
+    for base in SMC_BASES:
+        for gain, dead, ramp, kp, kv in itertools.product((0.0, 5.0, 15.0, 30.0), (0.05, 0.1), (0.3, 0.6),
+                                                          (0.0, 1.0, 3.0), (0.0, 1.0)):
+            if gain == 0 and (dead, ramp) != (0.1, 0.6):
+                continue  # without the term its shape does not matter
+            rows.append({**base, "smc_gain": gain, "dead_zone": dead, "ramp": ramp, "kp": kp, "kv": kv})
     return rows
+
+
+def tune_cases() -> list[tuple[str, float, float, float]]:
+    """The 16 worst cases of the tuning: reversals every 1, 2, 3 s or never, both ways, mu 0 or 1."""
+    return [(f"P/2={h:g} mu={mu:g} {'+' if s > 0 else '-'}", h, mu, s)
+            for h in (1.0, 2.0, 3.0, math.inf) for mu in (0.0, 1.0) for s in (1.0, -1.0)]
+
+
+def _report(label: str, grid: list[dict], res: torch.Tensor, top: int, keep=None) -> None:
+    mean, worst = res.mean(1), res.min(1).values
+    idx = torch.arange(len(grid)) if keep is None else torch.tensor([i for i, g in enumerate(grid) if keep(g)])
+    order = idx[torch.argsort((mean + worst)[idx], descending=True)[:top]]
+    print(f"## {label}: {len(idx)} tunings (score: mean + worst over the cases)")
+    for i in order.tolist():
+        print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("what", choices=("tune", "speed"))
     ap.add_argument("--speed", type=float, default=1.0)
-    ap.add_argument("--states", type=int, default=300)
+    ap.add_argument("--states", type=int, default=100)
     ap.add_argument("--top", type=int, default=5)
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.what == "tune":
         system = CartPole({"target_speed": args.speed})
         initial = system.sample_initial(args.states, torch.Generator().manual_seed(1), "train", torch.float64)
-        cases = scenarios(system)
-        for label, grid in (("lqr", lqr_grid()), ):
-            res = score(system, grid, initial, cases)
-            mean, worst = res.mean(1), res.min(1).values
-            order = torch.argsort(mean + worst, descending=True)[: args.top]
-            print(f"## {label}: {len(grid)} tunings, V = {args.speed}")
-            for i in order.tolist():
-                print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
-            best = [grid[i] for i in order[:3].tolist()]
-        grid = smc_grid(best)
+        cases = tune_cases()
+        grid = lqr_grid()
         res = score(system, grid, initial, cases)
-        mean, worst = res.mean(1), res.min(1).values
-        order = torch.argsort(mean + worst, descending=True)[: args.top]
-        print(f"## lqr_smc: {len(grid)} tunings, V = {args.speed}")
-        for i in order.tolist():
-            print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
-        worst_case = res[order[0]].argmin().item()
-        print("worst case of the best lqr_smc:", cases[worst_case][0], f"{res[order[0], worst_case]:.3f}")
+        _report("plain LQR", grid, res, args.top, lambda g: math.isinf(g["clip_dist"]) and math.isinf(g["clip_speed"]))
+        _report("LQR, saturated errors allowed", grid, res, args.top)
+        grid = smc_grid()
+        res = score(system, grid, initial, cases)
+        _report("LQR + sliding mode + position correction", grid, res, args.top)
+        _report("... with an active sliding-mode term", grid, res, args.top, lambda g: g["smc_gain"] > 0)
     else:
         halves = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
         print("| V [m/s] | mu | " + " | ".join(f"P/2 = {h:g} s" for h in halves) + " | runaway |")

@@ -48,6 +48,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from adversarial.plotting import Panel, plot_runs, spec_thresholds
+from adversarial.profiles import Profile, Scripted, bang_bang, constant, sine, smooth_random
 from adversarial.system import (
     LOST,
     UNDETERMINED,
@@ -64,8 +66,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "CartPole", "CartPoleParams", "LQRTracking", "LQRSlidingMode", "ScriptedTarget",
-    "dare_gain", "linearise",
+    "CartPole", "CartPoleParams", "LQRSlidingMode", "LQRTracking", "Runaway", "dare_gain",
+    "linearise", "target_profiles",
 ]
 
 #: The spec shipped with the plugin (found from the source tree, so editable installs work).
@@ -80,8 +82,12 @@ _CERT_TOL = 1e-9
 class CartPoleParams:
     """Physical constants and bounds of the cart-pole (defaults: the paper and its reference).
 
+    Set them with ``advtrain --system target_speed=5``, a ``[system]`` table in the TOML config,
+    or ``CartPole(params={"integrator": "rk4"})``.
+
     Raises:
-        ValueError: a non-positive mass, length, bound or speed, or an unknown integrator.
+        ValueError: a non-positive mass, length, bound or speed, or an unknown integrator (the
+            CLIs show it as one line, exit 2).
     """
 
     m_cart: float = field(default=1.0, metadata={"doc": "cart mass", "unit": "kg"})
@@ -106,12 +112,12 @@ class CartPoleParams:
             value = getattr(self, f.name)
             low_ok = value >= 0 if f.name in ("mu_max", "offset") else value > 0
             if not (isinstance(value, (int, float)) and math.isfinite(value) and low_ok):
-                raise ValueError(f"cartpole parameter {f.name} = {value!r}: expected a "
+                raise ValueError(f"{f.name} = {value!r}: expected a "
                                  f"{'non-negative' if f.name in ('mu_max', 'offset') else 'positive'} number")
         if self.integrator not in ("euler", "rk4"):
-            raise ValueError(f"cartpole parameter integrator = {self.integrator!r}: expected 'euler' or 'rk4'")
+            raise ValueError(f"integrator = {self.integrator!r}: expected 'euler' or 'rk4'")
         if self.theta_max >= math.pi / 2:
-            raise ValueError(f"cartpole parameter theta_max = {self.theta_max!r}: expected < pi/2 "
+            raise ValueError(f"theta_max = {self.theta_max!r}: expected < pi/2 "
                              "(the pole lies on the track before it is horizontal)")
 
 
@@ -197,12 +203,15 @@ def dare_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, iterat
         [0.917, 1.636]
     """
     P = Q.copy()
-    for _ in range(iterations):
-        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P_next = Q + A.T @ P @ (A - B @ K)
-        if np.max(np.abs(P_next - P)) <= tol * max(1.0, np.max(np.abs(P))):
-            return np.linalg.solve(R + B.T @ P_next @ B, B.T @ P_next @ A)
-        P = P_next
+    with np.errstate(all="ignore"):  # a diverging recursion is reported below, not warned about
+        for _ in range(iterations):
+            K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+            P_next = Q + A.T @ P @ (A - B @ K)
+            if not np.isfinite(P_next).all():
+                break
+            if np.max(np.abs(P_next - P)) <= tol * max(1.0, np.max(np.abs(P))):
+                return np.linalg.solve(R + B.T @ P_next @ B, B.T @ P_next @ A)
+            P = P_next
     raise ValueError("dare_gain: the Riccati recursion did not converge")
 
 
@@ -229,7 +238,7 @@ class CartPole(System):
         dt: sampling period [s] (default 0.05, the paper's).
 
     Raises:
-        ValueError: an unknown parameter or a bad value.
+        ConfigError: an unknown parameter or a bad value.
     """
 
     name = "cartpole"
@@ -251,7 +260,11 @@ class CartPole(System):
     attacker_obs = ("dist", "v", "theta", "omega", "v_target", "mu")
     noise_dim = 3
     default_spec = SPEC_PATH
+    dt = 0.05
     Params = CartPoleParams
+    # The networks see speeds and friction on fixed scales, so a defender trained at one target
+    # speed or friction range can be evaluated at another (adveval --system target_speed=2).
+    evaluation_params = ("target_speed", "mu_max", "integrator", "offset")
     default_hparams: Mapping[str, Any] = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 150,
         "attacker_steps": 1, "defender_steps": 2, "batch_size": 256, "attacker_hidden": (10,),
@@ -262,27 +275,11 @@ class CartPole(System):
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
-        if params is None:
-            params = CartPoleParams()
-        elif isinstance(params, Mapping):
-            known = {f.name for f in fields(CartPoleParams)}
-            unknown = sorted(set(params) - known)
-            if unknown:
-                raise ValueError(f"cartpole: unknown parameter(s) {unknown}; known: {sorted(known)}")
-            params = CartPoleParams(**params)
-        elif not isinstance(params, CartPoleParams):
-            raise ValueError(f"cartpole: params must be a CartPoleParams or a mapping, got {type(params).__name__}")
-        dt = 0.05 if dt is None else dt
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"cartpole: dt must be a positive number, got {dt!r}")
-        self.params, self.dt = params, float(dt)
-        p = params
+        super().__init__(params, dt=dt)
+        p = self.params
         self.defender_action = ActionSpace(("force",), (-p.force_max,), (p.force_max,), ("N",))
         self.attacker_action = ActionSpace(("mu", "v_target"), (0.0, -p.target_speed),
                                            (p.mu_max, p.target_speed), ("N s/m", "m/s"))
-
-    def __repr__(self) -> str:
-        return f"CartPole(params={self.params!r}, dt={self.dt!r})"
 
     # --- dynamics -------------------------------------------------------------------------
 
@@ -325,20 +322,20 @@ class CartPole(System):
         """The defender's observation plus the last friction coefficient, ``[B, 6]``."""
         return torch.cat((self.observe_defender(state), state[..., 6:7]), dim=-1)
 
-    def _scale(self, like: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-        p = self.params
-        centre = torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, p.mu_max / 2][:n], dtype=like.dtype, device=like.device)
-        scale = torch.tensor([DIST_REQ, 2.0, THETA_REQ, 2.0, max(p.target_speed, 1e-6),
-                              max(p.mu_max / 2, 1e-6)][:n], dtype=like.dtype, device=like.device)
+    @staticmethod
+    def _scale(like: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        centre = torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, 0.5][:n], dtype=like.dtype, device=like.device)
+        scale = torch.tensor([DIST_REQ, 2.0, THETA_REQ, 2.0, 1.0, 0.5][:n], dtype=like.dtype, device=like.device)
         return centre, scale
 
     def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """Distance by 2 m, speeds by 2 m/s (cart) and ``target_speed``, angle by 0.2 rad, omega by 2 rad/s."""
+        """Fixed scales (independent of the parameters): distance by 2 m, cart speed by 2 m/s,
+        angle by 0.2 rad, omega by 2 rad/s, target speed by 1 m/s."""
         centre, scale = self._scale(obs, 5)
         return (obs - centre) / scale
 
     def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """As the defender's, and ``mu`` from ``[0, mu_max]`` to ``[-1, 1]``."""
+        """As the defender's, and ``mu`` as ``(mu - 0.5) / 0.5``."""
         centre, scale = self._scale(obs, 6)
         return (obs - centre) / scale
 
@@ -397,8 +394,11 @@ class CartPole(System):
         }
 
     def scripted_environments(self) -> dict[str, Environment]:
-        """Targets and frictions that ignore the cart (see :class:`ScriptedTarget`)."""
-        return {name: ScriptedTarget(name, self) for name in ScriptedTarget.PROFILES}
+        """Frictions and targets that ignore the cart: :func:`target_profiles`, and :class:`Runaway`."""
+        envs: dict[str, Environment] = {
+            name: Scripted(self, "attacker", profiles) for name, profiles in target_profiles(self).items()}
+        envs["runaway"] = Runaway(self)
+        return envs
 
     # --- honest evaluation ----------------------------------------------------------------
 
@@ -462,31 +462,19 @@ class CartPole(System):
 
     # --- presentation ---------------------------------------------------------------------
 
-    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
-        """Cart and target positions, distance and angle (allowed bands shaded), force and friction."""
-        axes = figure.subplots(5, 1, sharex=True)
-        ax_x, ax_d, ax_th, ax_f, ax_mu = axes
-        ax_d.axhspan(-DIST_REQ, DIST_REQ, color="tab:green", alpha=0.12, label="allowed")
-        ax_th.axhspan(-THETA_REQ, THETA_REQ, color="tab:green", alpha=0.12, label="allowed")
-        for i, (label, run) in enumerate(runs.items()):
-            colour = f"C{i}"
-            ax_x.plot(time, run["x"], color=colour, label=f"{label}: cart")
-            ax_x.plot(time, run["target"], color=colour, linestyle="--", alpha=0.7, label=f"{label}: target")
-            ax_d.plot(time, run["dist"], color=colour, label=label)
-            ax_th.plot(time, run["theta"], color=colour, label=label)
-            u_a, u_e = np.asarray(run["u_a"]), np.asarray(run["u_e"])
-            ax_f.step(time[:-1], u_a[:, 0], where="post", color=colour, label=label)
-            ax_mu.step(time[:-1], u_e[:, 0], where="post", color=colour, label=label)
-        ax_x.set_ylabel("x, target [m]")
-        ax_d.set_ylabel("x - target [m]")
-        ax_th.set_ylabel("theta [rad]")
-        ax_f.set_ylabel("force [N]")
-        ax_mu.set_ylabel("mu [N s/m]")
-        ax_mu.set_xlabel("time [s]")
-        ax_x.legend(loc="best", fontsize="small")
-        ax_d.legend(loc="best", fontsize="small")
-        for ax in axes:
-            ax.grid(alpha=0.3)
+    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]],
+                        spec: Any = None) -> None:
+        """Cart and target, distance and angle (the spec's bands shaded), force, friction and
+        target speed of each run (:func:`adversarial.plotting.plot_runs`)."""
+        p = self.params
+        panels = [Panel(("x", "target"), "position", "m", legend=("cart", "target")),
+                  Panel(("dist",), "x - target", "m"),
+                  Panel(("theta",), "pole angle", "rad"),
+                  Panel(("ua_force",), "force", "N", (-p.force_max, p.force_max)),
+                  Panel(("ue_mu",), "friction mu", "N s/m", (0.0, p.mu_max)),
+                  Panel(("ue_v_target",), "target speed", "m/s", (-p.target_speed, p.target_speed))]
+        plot_runs(figure, time, runs, panels, self,
+                  thresholds=spec_thresholds(spec) if spec is not None else ())
 
 
 # --- classical controllers -------------------------------------------------------------------
@@ -567,74 +555,66 @@ class LQRSlidingMode(LQRTracking):
 # --- scripted environments ---------------------------------------------------------------------
 
 
-class ScriptedTarget(Environment):
-    """A friction and target-velocity profile that ignores the cart: one of :attr:`PROFILES`.
+#: Half period [s] of the scripted reversals: the study's worst for the tuned baselines
+#: (docs/cartpole.md, "Target speed").
+REVERSAL_HALF_PERIOD = 2.0
+
+
+def target_profiles(system: CartPole) -> dict[str, dict[str, Profile]]:
+    """The scripted environments' friction and target-velocity profiles, by name.
 
     With ``V = target_speed`` and ``M = mu_max``:
 
-    ================ ==========================================================================
-    profile          friction ``mu`` and target velocity
-    ================ ==========================================================================
-    ``still``        no friction, target at rest
-    ``pulse``        ``mu = M (1 + sin(2 pi t / 3)) / 2``, ``v_target = V sin(2 pi t / 4)``
-                     (the paper's "pulse")
-    ``random``       smooth random profiles: sums of 3 sinusoids (0.05-0.5 Hz), drawn per rollout
-    ``reversals``    ``v_target = +-V``, reversing every ``REVERSAL_HALF_PERIOD`` s (the worst
-                     period of the study), ``mu = M``
-    ``reversals_free`` the same reversals without friction
-    ``runaway``      ``v_target`` at full speed away from the cart's initial velocity, ``mu = M``
-    ================ ==========================================================================
+    ================== =======================================================================
+    name               friction ``mu`` / target velocity
+    ================== =======================================================================
+    ``still``          0 / 0: a still target, no friction
+    ``pulse``          ``M (1 + sin(2 pi t / 3)) / 2`` / ``V sin(2 pi t / 4)`` (the paper's pulse)
+    ``random``         smooth random curves (3 sinusoids of 0.05-0.5 Hz each), drawn per rollout
+    ``reversals``      ``M`` / ``+-V``, reversing every ``REVERSAL_HALF_PERIOD`` s
+    ``reversals_free`` 0 / the same reversals
+    ================== =======================================================================
 
     Example:
         >>> sys = CartPole()
-        >>> env = ScriptedTarget("reversals", sys)
-        >>> s = torch.zeros(2, 8)
+        >>> target_profiles(sys)["reversals"]["v_target"].sequence(100, 0.05, -1.0, 1.0)[[0, 39, 40, 80]].tolist()
+        [1.0, 1.0, -1.0, 1.0]
+    """
+    p = system.params
+    V, M = p.target_speed, p.mu_max
+    reversal = bang_bang(REVERSAL_HALF_PERIOD)
+    return {
+        "still": {"mu": constant(0.0), "v_target": constant(0.0)},
+        "pulse": {"mu": sine(M / 2, 3.0), "v_target": sine(V, 4.0)},
+        "random": {"mu": smooth_random(3, amplitude=(0.05 * M, 0.25 * M)),
+                   "v_target": smooth_random(3, amplitude=(0.1 * V, 0.5 * V))},
+        "reversals": {"mu": constant("high"), "v_target": reversal},
+        "reversals_free": {"mu": constant(0.0), "v_target": reversal},
+    }
+
+
+class Runaway(Environment):
+    """The target runs off at full speed, away from where the cart is heading, with full friction.
+
+    The direction is chosen once, at ``reset``, from the initial state (``-sign(v + l omega)``,
+    the pole's momentum: the harder way to follow), and held: like every scripted environment it
+    is the same for every controller from a given initial state.
+
+    Example:
+        >>> sys = CartPole()
+        >>> s = torch.tensor([[0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+        >>> env = Runaway(sys)
         >>> env.act(s, sys.observe_attacker(s), 0, env.reset(s))[0].tolist()
-        [[1.0, 1.0], [1.0, 1.0]]
+        [[1.0, -1.0]]
     """
 
-    PROFILES = ("still", "pulse", "random", "reversals", "reversals_free", "runaway")
+    def __init__(self, system: CartPole) -> None:
+        self.system = system
 
-    def __init__(self, profile: str, system: CartPole) -> None:
-        if profile not in self.PROFILES:
-            raise ValueError(f"ScriptedTarget: unknown profile {profile!r}; known: {', '.join(self.PROFILES)}")
-        self.profile, self.system = profile, system
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        heading = torch.sign(state[:, 1] + self.system.params.length * state[:, 3])
+        return torch.where(heading == 0, -torch.ones_like(heading), -heading)
 
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        like = dict(dtype=state.dtype, device=state.device)
-        if self.profile == "runaway":
-            # Away from where the cart is heading (the harder direction to follow).
-            direction = -torch.sign(state[:, 1] + self.system.params.length * state[:, 3])
-            return torch.where(direction == 0, torch.ones_like(direction), direction)
-        if self.profile != "random":
-            return None
-        gen = generator if generator is not None else torch.Generator().manual_seed(0)
-        draw = torch.rand(state.shape[0], 2, 3, 3, generator=gen, dtype=torch.float64, device=gen.device)
-        amplitude = (0.2 + 0.8 * draw[..., 0]) / 3      # each sinusoid up to 1/3 of the half range
-        frequency = 0.05 + 0.45 * draw[..., 1]          # Hz
-        phase = 2 * math.pi * draw[..., 2]
-        return tuple(t.to(**like) for t in (amplitude, frequency, phase))
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: torch.Tensor):
         p = self.system.params
-        V, M, t = p.target_speed, p.mu_max, step * self.system.dt
-        batch = state.shape[0]
-        if self.profile == "random":
-            amplitude, frequency, phase = memory
-            wave = (amplitude * torch.sin(2 * math.pi * frequency * t + phase)).sum(-1)  # [B, 2] in [-1, 1]
-            u = torch.stack((M * (1 + wave[:, 0]) / 2, V * wave[:, 1]), dim=-1)
-            return self.system.attacker_action.clip(u), memory
-        if self.profile == "runaway":
-            return torch.stack((torch.full_like(memory, M), V * memory), dim=-1), memory
-        if self.profile == "still":
-            mu, vt = 0.0, 0.0
-        elif self.profile == "pulse":
-            mu, vt = M * (1 + math.sin(2 * math.pi * t / 3)) / 2, V * math.sin(2 * math.pi * t / 4)
-        else:
-            sign = 1.0 if math.floor(t / REVERSAL_HALF_PERIOD + 1e-9) % 2 == 0 else -1.0
-            mu, vt = (M if self.profile == "reversals" else 0.0), sign * V
-        return state.new_tensor([mu, vt]).expand(batch, 2).clone(), memory
-
-
-#: Half period [s] of the scripted reversals: the worst one for the best baseline in the study.
-REVERSAL_HALF_PERIOD = 2.0
+        return torch.stack((torch.full_like(memory, p.mu_max), p.target_speed * memory), dim=-1), memory

@@ -10,6 +10,7 @@ import torch
 
 from adversarial.checks import check_system
 from adversarial.config import resolve_config
+from adversarial.errors import ConfigError
 from adversarial.evaluation import evaluate
 from adversarial.rollout import rollout
 from adversarial.system import LOST, Controller, Environment
@@ -20,9 +21,10 @@ from plugins.cartpole import (
     CartPoleParams,
     LQRSlidingMode,
     LQRTracking,
-    ScriptedTarget,
+    Runaway,
     dare_gain,
     linearise,
+    target_profiles,
 )
 from stl.spec import load_spec
 
@@ -89,14 +91,15 @@ def test_conforms_to_the_protocol(params) -> None:
 
 
 def test_parameters_are_validated() -> None:
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ConfigError, match="mass"):
         CartPole({"mass": 2.0})
-    with pytest.raises(ValueError, match="integrator"):
+    with pytest.raises(ConfigError, match="integrator"):
         CartPole({"integrator": "leapfrog"})
-    with pytest.raises(ValueError, match="target_speed"):
+    with pytest.raises(ConfigError, match="target_speed"):
         CartPole({"target_speed": -1.0})
-    with pytest.raises(ValueError, match="dt"):
+    with pytest.raises(ConfigError, match="dt"):
         CartPole(dt=0.0)
+    assert CartPole({"target_speed": "2.5"}).params.target_speed == 2.5
     assert CartPole(CartPoleParams(target_speed=5.0)).attacker_action.high == (1.0, 5.0)
 
 
@@ -261,7 +264,7 @@ def test_lqr_gain_is_the_riccati_fixed_point_and_stabilises(system: CartPole) ->
 
 @pytest.mark.parametrize("name", ["lqr", "lqr_smc"])
 def test_baselines_balance_and_track_a_still_target(system: CartPole, test_states, name) -> None:
-    run = rollout(system, system.baselines()[name], ScriptedTarget("still", system), test_states, 200)
+    run = rollout(system, system.baselines()[name], system.scripted_environments()["still"], test_states, 200)
     assert _satisfied(system, run).double().mean() > 0.97
     end = run.states[:, -1]
     assert end[:, 2].abs().max() < 0.01 and (end[:, 0] - end[:, 4]).abs().max() < 0.05
@@ -272,7 +275,7 @@ def test_baselines_are_the_documented_controllers(system: CartPole) -> None:
     assert isinstance(base["lqr"], LQRTracking) and isinstance(base["lqr_smc"], LQRSlidingMode)
 
 
-@pytest.mark.parametrize("name", ScriptedTarget.PROFILES)
+@pytest.mark.parametrize("name", [*target_profiles(CartPole()), "runaway"])
 def test_scripted_environments_stay_in_their_box_and_are_seeded(system: CartPole, test_states, name) -> None:
     env = system.scripted_environments()[name]
     runs = [rollout(system, system.baselines()["lqr"], env, test_states, 100,
@@ -284,22 +287,28 @@ def test_scripted_environments_stay_in_their_box_and_are_seeded(system: CartPole
 
 def test_scripted_profiles_do_what_they_say(system: CartPole) -> None:
     s = system.sample_initial(4, torch.Generator().manual_seed(0), "test", F64)
-    reversals = ScriptedTarget("reversals", system)
-    vt = [reversals.act(s, None, k, None)[0][0, 1].item() for k in (0, 39, 40, 79, 80)]
-    assert vt == [1.0, 1.0, -1.0, -1.0, 1.0]
-    runaway = ScriptedTarget("runaway", system)
+    envs = system.scripted_environments()
+    reversals = envs["reversals"]
+    mem = reversals.reset(s)
+    u = [reversals.act(s, None, k, mem)[0][0].tolist() for k in (0, 39, 40, 79, 80)]
+    assert u == [[1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [1.0, -1.0], [1.0, 1.0]]
+    runaway = envs["runaway"]
+    assert isinstance(runaway, Runaway)
     u, _ = runaway.act(s, None, 0, runaway.reset(s))
     heading = torch.sign(s[:, 1] + 0.5 * s[:, 3])
     assert torch.equal(u[:, 1], -heading) and (u[:, 0] == 1.0).all()
-    still = ScriptedTarget("still", system)
-    assert (still.act(s, None, 7, None)[0] == 0).all()
+    still = envs["still"]
+    assert (still.act(s, None, 7, still.reset(s))[0] == 0).all()
+    pulse = envs["pulse"]
+    u, _ = pulse.act(s, None, 15, pulse.reset(s))  # t = 0.75 s
+    assert u[0].tolist() == pytest.approx([0.5 * (1 + math.sin(math.pi / 2)), math.sin(2 * math.pi * 0.75 / 4)])
 
 
 def test_the_target_speed_matters(test_states) -> None:
     """At the paper's 5 m/s the reversals defeat the tuned baseline from every state; at 1 m/s not."""
     fast, slow = CartPole({"target_speed": 5.0}), CartPole()
     for sys, bound in ((fast, 0.05), (slow, 0.8)):
-        run = rollout(sys, sys.baselines()["lqr_smc"], ScriptedTarget("reversals", sys), test_states, 200)
+        run = rollout(sys, sys.baselines()["lqr_smc"], sys.scripted_environments()["reversals"], test_states, 200)
         share = _satisfied(sys, run).double().mean().item()
         assert share < bound if sys is fast else share > bound
 
