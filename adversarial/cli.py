@@ -22,8 +22,9 @@ checkpoint and rewrites its report; with ``--system`` (only the parameters the p
 ``evaluation_params``) the trained networks are evaluated on the changed system and the report
 goes to ``--out`` (default ``RUN_DIR/eval-KEY=VALUE...``).
 
-Exit status: 0 done; 1 training failed (non-finite objective: the last good checkpoint is kept);
-2 bad input (unknown plugin, a plugin that fails its check, bad spec or signal names, bad
+Exit status: 0 done; 1 training diverged (non-finite objective, gradient or network output: the
+last good checkpoint is kept); 2 bad input (unknown plugin, a plugin that fails its check or
+produces NaN/inf during the run, bad spec or signal names, bad
 ``--set`` / ``--system``, missing files), one line on stderr; 130 interrupted by Ctrl-C (a
 checkpoint was saved: continue with ``--resume``).
 """
@@ -147,13 +148,8 @@ def _print_table(report: dict[str, Any]) -> None:
     The full rows (mean and min robustness too) are in report.md and report.json; the terminal
     gets the figure people look for first.
     """
-    rows = report["evaluation"]
-    envs = list(dict.fromkeys(r["environment"] for r in rows))
-    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
-    cell = {(r["requirement"], r["test_set"], r["controller"], r["environment"]):
-            r["satisfied_fraction"] for r in rows}
-    groups = list(dict.fromkeys((r["requirement"], r["test_set"]) for r in rows))
-    counts = report.get("certification") or {}
+    from adversarial.report import satisfaction_tables
+
     try:
         from rich.console import Console
         from rich.table import Table
@@ -164,21 +160,18 @@ def _print_table(report: dict[str, Any]) -> None:
         console = Console()
         if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
             console = Console(width=140)
-    for req, test_set in groups:
-        n = counts.get(test_set, counts.get("total")) if test_set != "all" else counts.get("total")
-        title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
-        body = [[c] + [_fraction(cell.get((req, test_set, c, e))) for e in envs] for c in ctrls]
+    for title, header, body in satisfaction_tables(report):
         if console is None:
             print(title)
-            widths = [max(len(x) for x in col) for col in zip(["controller", *envs], *body)]
-            for row in (["controller", *envs], *body):
+            widths = [max(len(x) for x in col) for col in zip(header, *body)]
+            for row in (header, *body):
                 print("  ".join(x.rjust(w) if i else x.ljust(w)
                                 for i, (x, w) in enumerate(zip(row, widths))))
             print()
             continue
         table = Table(title=title, title_justify="left")
         table.add_column("controller")
-        for env in envs:
+        for env in header[1:]:
             table.add_column(env, justify="right")
         for row in body:
             table.add_row(*row)
@@ -190,10 +183,6 @@ def _print_table(report: dict[str, Any]) -> None:
         if f["environment"] == "attacker":
             print(f"attacker falsifies {f['controller']} on {f['falsified_fraction']:.1%} "
                   f"of {f['lost_states']} lost states")
-
-
-def _fraction(x: float | None) -> str:
-    return "-" if x is None else f"{x:.3f}"
 
 
 def _num(x: Any) -> str:
@@ -421,9 +410,11 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     _set_threads(trainer.config.threads)
     try:
         result = trainer.train(progress=not args.no_progress)
-    except TrainingError as err:
+    except TrainingError as err:  # diverged: exit 1
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1
+    except STLError as err:  # the plugin produced NaN/inf (NonFiniteError): its fault, exit 2
+        return _fail("advtrain", err)
     if result.interrupted:
         print(f"interrupted at iteration {result.iterations}; checkpoint saved; continue with "
               f"advtrain --resume {run_dir}", file=sys.stderr)
@@ -433,6 +424,11 @@ def train_main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         report = _evaluate_and_report(trainer, run_dir)
+    except TrainingError as err:  # the attacker's adaptation diverged
+        print(f"advtrain: error: {err}", file=sys.stderr)
+        return 1
+    except STLError as err:
+        return _fail("advtrain", err)
     except KeyboardInterrupt:
         print(f"interrupted during evaluation; the checkpoint is saved: adveval {run_dir}",
               file=sys.stderr)

@@ -7,7 +7,9 @@ For every pair there is one batched rollout over all test states.
 
 Per requirement ``phi`` a rollout scores ``rho = G(phi)`` at time 0: the minimum over the whole
 trajectory of the requirement's robustness signal, exact semantics. It is *satisfied* if
-``rho > 0``. Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
+``rho >= 0``, the verdict of ``stl check`` (:func:`satisfied`): the report's scenario files
+re-check to the same verdict and robustness with ``stl check scenarios/spec.stl FILE.csv``.
+Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
 
 The attacker with a population of ``K`` members: every state is rolled out against every member
 and the *per-state most violating member* (lowest weighted robustness, the spec's weights) is
@@ -25,6 +27,13 @@ attacker that never saw it.
 
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
 noise sequence.
+
+Scenarios (the traces the report saves, ``n_scenarios`` per controller) are ranked so that they
+tell controllers apart: for controller ``c``, first the test states where ``c`` violates the
+spec against the attacker and another controller satisfies it, by the margin of the best other
+controller over ``c`` (largest first: "fails where X succeeds"); then, to fill up, the states
+with ``c``'s lowest combined robustness ("most violating"). Hopeless states, which every
+controller fails, come only after every state that some other controller saves.
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ import torch
 
 from adversarial.adaptation import adapt_attacker
 from adversarial.config import TrainConfig
+from adversarial.game import checked_signals, per_member, repeat_members
 from adversarial.objective import combine
 from adversarial.policies import (
     AttackerEnvironment,
@@ -48,7 +58,7 @@ from adversarial.policies import (
 from adversarial.rollout import Rollout, rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller, Environment, System
 
-__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate"]
+__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "satisfied"]
 
 DEFENDER, ATTACKER = "defender", "attacker"
 
@@ -80,8 +90,10 @@ class Evaluation:
         certification: counts ``{"viable", "lost", "undetermined"}``.
         codes: ``[N]`` certification code of each test state.
         falsification: ``{"controller", "environment", "lost_states", "falsified_fraction"}``.
-        scenarios: the most violating test states against the attacker, per controller:
-            ``{"controller", "rank", "state_index", "robustness", "violated"}``.
+        scenarios: per controller, the test states against the attacker that tell it apart
+            from the other controllers (see :func:`evaluate`): ``{"controller", "rank",
+            "state_index", "robustness", "violated", "requirements", "why", "best_other",
+            "best_other_robustness"}``.
         pairs: ``(controller, environment)`` -> :class:`PairResult`.
         time: ``[H_test + 1]`` seconds.
         initial: ``[N, S]`` float64 test states.
@@ -102,28 +114,79 @@ class Evaluation:
     spec: Any = None
 
 
-def _requirement_scores(system: System, spec: Any, states: torch.Tensor) -> dict[str, torch.Tensor]:
+def satisfied(rho: np.ndarray) -> np.ndarray:
+    """The verdict of a robustness value: ``rho >= 0``, the convention of ``stl check`` (a signal
+    touching a non-strict bound, robustness 0, satisfies it)."""
+    return np.asarray(rho) >= 0
+
+
+def _requirement_scores(system: System, spec: Any, states: torch.Tensor, where: str = ""
+                        ) -> dict[str, torch.Tensor]:
     from stl.syntax import Always
 
     # The NumPy backend is the reference exact monitor (float64, O(T) windows).
-    signals = {k: v.detach().cpu().double().numpy() for k, v in system.signal_values(states).items()}
+    signals = {k: v.detach().cpu().double().numpy()
+               for k, v in checked_signals(system, states, where).items()}
     return {req.name: torch.from_numpy(Always(req.formula).robustness(signals, dt=system.dt)[..., 0])
             .to(states.device) for req in spec.requirements}
 
 
 def _run_pair(system: System, spec: Any, controller: Controller, environment: Environment,
-              initial: torch.Tensor, steps: int, seed: int, members: int) -> tuple[dict, Rollout]:
+              initial: torch.Tensor, steps: int, seed: int, members: int, where: str = ""
+              ) -> tuple[dict, Rollout]:
     gen = torch.Generator(device=initial.device).manual_seed(seed)
     n = initial.shape[0]
-    run = rollout(system, controller, environment, initial.repeat(members, 1), steps, generator=gen)
-    scores = _requirement_scores(system, spec, run.states)
+    with torch.no_grad():
+        run = rollout(system, controller, environment, repeat_members(initial, members), steps,
+                      generator=gen, where=where)
+    scores = _requirement_scores(system, spec, run.states, where)
     if members > 1:
         # Keep, per state, the member whose rollout has the lowest weighted robustness.
-        combined = combine(spec, scores).reshape(members, n)
+        combined = per_member(combine(spec, scores), members)
         rows = combined.argmin(dim=0) * n + torch.arange(n, device=initial.device)
         scores = {k: v[rows] for k, v in scores.items()}
         run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
     return scores, run
+
+
+def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[str], n: int
+                    ) -> list[dict[str, Any]]:
+    """The ``n`` scenarios per controller that tell it apart from the others (see :func:`evaluate`).
+
+    Against the attacker, for controller ``c`` and test state ``i``: ``margin = rho_c(i) -
+    max over the other controllers of rho(i)`` (combined robustness). First the states that ``c``
+    violates and another controller satisfies, most negative margin first ("fails where X
+    succeeds"); then, to fill ``n``, the remaining states by ``c``'s own robustness, lowest
+    first ("most violating": every controller fails there, or there is no other controller).
+    """
+    out = []
+    combined = {c: pairs[c, ATTACKER].combined for c in controllers}
+    for c in controllers:
+        pair, others = pairs[c, ATTACKER], [o for o in controllers if o != c]
+        own = combined[c]
+        if others:
+            stack = np.stack([combined[o] for o in others])
+            best = stack.max(axis=0)
+            best_name = [others[j] for j in stack.argmax(axis=0)]
+            telling = ~satisfied(own) & satisfied(best)
+        else:
+            best, best_name, telling = np.full_like(own, np.nan), [None] * len(own), np.zeros(len(own), bool)
+        first = np.flatnonzero(telling)
+        first = first[np.argsort((own - best)[first], kind="stable")]
+        rest = np.flatnonzero(~telling)
+        rest = rest[np.argsort(own[rest], kind="stable")]
+        for rank, idx in enumerate(np.concatenate([first, rest])[:n]):
+            why = (f"fails where {best_name[idx]} succeeds" if telling[idx] else "most violating")
+            out.append({
+                "controller": c, "rank": rank + 1, "state_index": int(idx),
+                "robustness": float(own[idx]),
+                "violated": [k for k, v in pair.robustness.items() if not satisfied(v[idx])],
+                "requirements": {k: float(v[idx]) for k, v in pair.robustness.items()},
+                "why": why,
+                "best_other": best_name[idx],
+                "best_other_robustness": None if best_name[idx] is None else float(best[idx]),
+            })
+    return out
 
 
 def _float64(module: torch.nn.Module) -> Any:
@@ -137,14 +200,13 @@ def _rows(ctrl: str, env: str, scores: dict[str, np.ndarray], sets: dict[str, np
             sub = rho[mask]
             rows.append({
                 "controller": ctrl, "environment": env, "test_set": test_set, "requirement": req,
-                "satisfied_fraction": float((sub > 0).mean()),
+                "satisfied_fraction": float(satisfied(sub).mean()),
                 "robustness_mean": float(sub.mean()),
                 "robustness_min": float(sub.min()),
             })
     return rows
 
 
-@torch.no_grad()
 def evaluate(
     system: System,
     spec: Any,
@@ -166,7 +228,8 @@ def evaluate(
     device = torch.device(config.device)
     gen = torch.Generator().manual_seed(config.test_seed)
     initial = system.sample_initial(config.n_test, gen, "test", torch.float64).to(device)
-    codes = system.certify(initial, config.H_test).cpu().numpy()
+    with torch.no_grad():
+        codes = system.certify(initial, config.H_test).cpu().numpy()
     sets = {"all": np.ones(len(codes), dtype=bool)}
     if (codes != UNDETERMINED).any():
         for name, code in (("viable", VIABLE), ("lost", LOST)):
@@ -188,7 +251,7 @@ def evaluate(
             target = DefenderController(frozen) if cname == DEFENDER else controller
             adapted[cname] = AttackerEnvironment(_float64(adapt_attacker(
                 system, spec, target, attacker, config, config.eval_attacker_steps,
-                seed=config.test_seed + 7)))
+                seed=config.test_seed + 7, name=cname)))
 
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
@@ -199,7 +262,8 @@ def evaluate(
             if ename == ATTACKER:
                 environment = adapted.get(cname, environment)
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
-                                      config.H_test, config.test_seed + 1, members)
+                                      config.H_test, config.test_seed + 1, members,
+                                      f"in evaluation ({cname} against {ename})")
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
             combined = combine(spec, scores)
             keep = None
@@ -208,18 +272,12 @@ def evaluate(
             pairs[cname, ename] = PairResult(cname, ename, scores, combined, keep)
             rows += _rows(cname, ename, scores, sets)
             if lost.any():
-                violated = np.stack([v <= 0 for v in scores.values()]).any(axis=0)
+                violated = np.stack([~satisfied(v) for v in scores.values()]).any(axis=0)
                 falsification.append({"controller": cname, "environment": ename,
                                       "lost_states": int(lost.sum()),
                                       "falsified_fraction": float(violated[lost].mean())})
 
-    scenarios = []
-    for cname in controllers:
-        pair = pairs[cname, ATTACKER]
-        for rank, idx in enumerate(np.argsort(pair.combined, kind="stable")[: config.n_scenarios]):
-            violated = [k for k, v in pair.robustness.items() if v[idx] <= 0]
-            scenarios.append({"controller": cname, "rank": rank + 1, "state_index": int(idx),
-                              "robustness": float(pair.combined[idx]), "violated": violated})
+    scenarios = _rank_scenarios(pairs, list(controllers), config.n_scenarios)
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec)

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from adversarial.rollout import rollout  # noqa: E402
 from adversarial.system import Controller, Environment  # noqa: E402
-from plugins.cartpole import DIST_REQ, THETA_REQ, CartPole  # noqa: E402
+from stl_adversarial_plugins.cartpole import DIST_REQ, THETA_REQ, CartPole  # noqa: E402
 
 STEPS = 200
 

@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,6 +59,7 @@ from adversarial.system import (
     System,
 )
 
+from . import spec_file
 from ._vehicle import leaky_clamp
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -70,8 +70,8 @@ __all__ = [
     "linearise", "target_profiles",
 ]
 
-#: The spec shipped with the plugin (found from the source tree, so editable installs work).
-SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "cartpole.stl"
+#: The spec shipped with the plugin (specs/cartpole.stl; package data in a wheel).
+SPEC_PATH = spec_file("cartpole.stl")
 
 THETA_REQ, DIST_REQ = 0.2, 2.0  # the requirements' bounds (specs/cartpole.stl)
 # Slack of the LOST certificate [m]: every defender must leave the band by more than this.

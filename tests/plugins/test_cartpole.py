@@ -15,7 +15,8 @@ from adversarial.evaluation import evaluate
 from adversarial.rollout import rollout
 from adversarial.system import LOST, Controller, Environment
 from adversarial.training import Trainer
-from plugins.cartpole import (
+from stl.spec import load_spec
+from stl_adversarial_plugins.cartpole import (
     SPEC_PATH,
     CartPole,
     CartPoleParams,
@@ -26,7 +27,6 @@ from plugins.cartpole import (
     linearise,
     target_profiles,
 )
-from stl.spec import load_spec
 
 F64 = torch.float64
 
