@@ -266,11 +266,11 @@ class CartPole(System):
     # speed or friction range can be evaluated at another (adveval --system target_speed=2).
     evaluation_params = ("target_speed", "mu_max", "integrator", "offset")
     default_hparams: Mapping[str, Any] = {
-        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 150,
-        "attacker_steps": 1, "defender_steps": 2, "batch_size": 256, "attacker_hidden": (10,),
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 300,
+        "attacker_steps": 1, "defender_steps": 2, "batch_size": 128, "attacker_hidden": (10,),
         "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
         "grad_clip": None, "H_test": 200, "scripted_worst": True,
-        "scripted_envs": ("reversals", "runaway", "pulse"), "attackers": 4,
+        "scripted_envs": ("reversals", "runaway"), "attackers": 2,
         "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
 

@@ -1,0 +1,154 @@
+"""The cart-pole figures of docs/cartpole.md and docs/results.md, from a trained run.
+
+* ``fixed_env.png`` (the paper's Fig. 5): the defender and the ``lqr_smc`` baseline from one test
+  state against the same fixed environment (default: the scripted ``reversals``), the first test
+  state where the defender meets both requirements and the baseline does not (state 0 if none).
+* ``defender_fails.png``: a test state where the defender fails against that environment (the
+  one with the lowest weighted robustness), with the baseline beside it; skipped if none.
+* ``worst_scenario.png``: the scenario the trained attacker found worst against the defender
+  (``scenarios/defender-1.csv`` of the run's report), with what the baseline does from that
+  state against the same attacker actions replayed open loop.
+
+It also prints the run's results as the markdown tables of docs/results.md: the satisfied
+fraction per requirement, controller x environment (test set "all": at the default target speed
+no test state is certified lost), and, per requirement, the share of test states each
+environment falsifies.
+
+Usage::
+
+    python benchmarks/cartpole_figures.py RUN_DIR [--env reversals] [--out docs/figures/cartpole]
+
+The Fig. 4 equivalents (robustness scatter, defender vs each baseline, per requirement) are the
+run's own ``plots/scatter_<requirement>.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from adversarial.cli import _open_run  # noqa: E402
+from adversarial.evaluation import _requirement_scores  # noqa: E402
+from adversarial.objective import combine  # noqa: E402
+from adversarial.policies import DefenderController  # noqa: E402
+from adversarial.rollout import rollout  # noqa: E402
+from adversarial.system import Environment  # noqa: E402
+
+BASELINE = "lqr_smc"
+
+
+class Replay(Environment):
+    """Replays recorded attacker actions ``[T, E]`` open loop (the same for every row)."""
+
+    def __init__(self, actions: np.ndarray) -> None:
+        self.actions = torch.as_tensor(actions, dtype=torch.float64)
+
+    def reset(self, state, generator=None):
+        return None
+
+    def act(self, state, obs, step, memory):
+        return self.actions[step].to(state).expand(state.shape[0], -1).clone(), None
+
+
+def _arrays(system, run, i: int) -> dict[str, np.ndarray]:
+    sig = system.signal_values(run.states[i:i + 1])
+    out = {k: v[0].numpy() for k, v in sig.items()}
+    out["u_a"], out["u_e"] = run.u_a[i].numpy(), run.u_e[i].numpy()
+    return out
+
+
+def _save(system, spec, time, runs, title: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 12))
+    system.plot_trajectory(fig, time, runs, spec)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    print(f"wrote {path}")
+
+
+def tables(run_dir: Path) -> None:
+    """Print the report's satisfied fractions (test set "all") as markdown, one table per requirement."""
+    import json
+
+    rows = [r for r in json.loads((run_dir / "report.json").read_text())["evaluation"] if r["test_set"] == "all"]
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    envs = list(dict.fromkeys(r["environment"] for r in rows))
+    for req in dict.fromkeys(r["requirement"] for r in rows):
+        sat = {(r["controller"], r["environment"]): r["satisfied_fraction"] for r in rows if r["requirement"] == req}
+        print(f"\n{req}: satisfied fraction\n")
+        print("| controller | " + " | ".join(envs) + " |")
+        print("|---|" + "---:|" * len(envs))
+        for c in ctrls:
+            print(f"| {c} | " + " | ".join(f"{sat[c, e]:.3f}" for e in envs) + " |")
+        print(f"\n{req}: falsified share (1 - satisfied); attacker vs the best scripted environment\n")
+        for c in ctrls:
+            best = max((1 - sat[c, e], e) for e in envs if e != "attacker")
+            print(f"- {c}: attacker {1 - sat[c, 'attacker']:.3f}, best scripted {best[1]} {best[0]:.3f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--env", default="reversals")
+    ap.add_argument("--out", type=Path, default=Path("docs/figures/cartpole"))
+    ap.add_argument("--tables-only", action="store_true")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    tables(args.run_dir)
+    if args.tables_only:
+        return
+    trainer, _ = _open_run(args.run_dir)
+    system, spec, cfg = trainer.system, trainer.spec, trainer.config
+    args.out.mkdir(parents=True, exist_ok=True)
+    initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test", torch.float64)
+    defender = DefenderController(trainer.defender.to(torch.float64))
+    baseline = system.baselines()[BASELINE]
+    env = system.scripted_environments()[args.env]
+    runs, scores = {}, {}
+    with torch.no_grad():
+        for name, ctrl in (("defender", defender), (BASELINE, baseline)):
+            runs[name] = rollout(system, ctrl, env, initial, cfg.H_test, generator=torch.Generator().manual_seed(1))
+            scores[name] = {k: v.numpy() for k, v in _requirement_scores(system, spec, runs[name].states).items()}
+    ok = {n: np.all([s > 0 for s in sc.values()], axis=0) for n, sc in scores.items()}
+    time = runs["defender"].time.numpy()
+    print(f"against {args.env}: defender satisfies {ok['defender'].mean():.3f}, {BASELINE} {ok[BASELINE].mean():.3f}")
+    better = np.flatnonzero(ok["defender"] & ~ok[BASELINE])
+    idx = int(better[0]) if len(better) else 0
+    _save(system, spec, time, {n: _arrays(system, r, idx) for n, r in runs.items()},
+          f"defender and {BASELINE} against '{args.env}', test state {idx}", args.out / "fixed_env.png")
+    if (~ok["defender"]).any():
+        combined = combine(spec, scores["defender"])
+        worst = int(np.argmin(combined))
+        _save(system, spec, time, {n: _arrays(system, r, worst) for n, r in runs.items()},
+              f"where the defender fails: '{args.env}', test state {worst}", args.out / "defender_fails.png")
+    scenario = args.run_dir / "scenarios" / "defender-1.csv"
+    if scenario.exists():
+        with scenario.open() as fh:
+            rows = list(csv.DictReader(fh))
+        cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+        names = system.state_names
+        s0 = torch.tensor([[cols[n][0] for n in names]], dtype=torch.float64)
+        ue = np.column_stack([cols[f"ue_{n}"] for n in system.attacker_action.names])[:-1]
+        with torch.no_grad():
+            base = rollout(system, baseline, Replay(ue), s0, len(ue))
+        recorded = {k: cols[k] for k in system.signal_names()}
+        recorded["u_a"] = np.column_stack([cols[f"ua_{n}"] for n in system.defender_action.names])[:-1]
+        recorded["u_e"] = ue
+        _save(system, spec, cols["time"], {"defender (attacker's worst)": recorded,
+                                          f"{BASELINE} (same actions replayed)": _arrays(system, base, 0)},
+              "the attacker's worst scenario against the defender", args.out / "worst_scenario.png")
+
+
+if __name__ == "__main__":
+    main()
