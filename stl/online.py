@@ -27,6 +27,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
@@ -35,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_scalar
 from stl._names import check_signals
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
@@ -42,7 +44,7 @@ from stl.errors import STLError, TraceError
 __all__ = ["Chunk", "Monitor", "Prepared"]
 
 _INF = math.inf
-_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
+_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since, S.Prev, S.Next)
 _FUTURE = (S.Always, S.Eventually, S.Until)
 
 
@@ -123,7 +125,8 @@ class Monitor:
     def __init__(self, formula: S.Formula, *, dt: float | None = None) -> None:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
-        _refuse_unbounded(formula)
+        core = _expand(formula)
+        _refuse_unbounded(core)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
@@ -134,7 +137,7 @@ class Monitor:
         self._clock = _Clock()
         self._leaves: list[_Leaf] = []
         self._nodes: list[_Node] = []  # stateful nodes, children before parents
-        self._root = self._build(formula)
+        self._root = self._build(core)
         self._emitted = 0
         self._finished = False
 
@@ -155,6 +158,8 @@ class Monitor:
             built = _Until(clock, self._build(node.left), self._build(node.right), node.interval)
         elif isinstance(node, S.Since):
             built = _Since(clock, self._build(node.left), self._build(node.right), node.interval)
+        elif isinstance(node, (S.Prev, S.Next)):
+            built = _Step(clock, self._build(node.arg), 1 if isinstance(node, S.Next) else -1)
         elif isinstance(node, S.Not):
             built = _Pointwise(_neg1, self._build(node.arg))
         elif isinstance(node, (S.And, S.Or, S.Implies, S.Iff)):
@@ -291,6 +296,20 @@ class Monitor:
                 raise TraceError(f"signal {name!r} has {len(col)} samples but time has {n}")
             columns[name] = col[0] if n == 1 else col
         return times, columns
+
+
+def _expand(node: S.Node) -> S.Node:
+    """``node`` with every derived operator (``xor rise fall``) replaced by its definition."""
+    if isinstance(node, S.Derived):
+        return _expand(node.expand())
+    changes = {}
+    for f in dataclasses.fields(node):
+        value = getattr(node, f.name)
+        if isinstance(value, S.Formula):
+            new = _expand(value)
+            if new is not value:
+                changes[f.name] = new
+    return dataclasses.replace(node, **changes) if changes else node
 
 
 def _refuse_unbounded(formula: S.Formula) -> None:
@@ -491,6 +510,12 @@ def _expr_column(e: S.Expr) -> Column:
         return _lift1(abs, _expr_column(e.arg))
     if isinstance(e, S.BinOp):
         return _lift(_ARITH[e.op], _expr_column(e.left), _expr_column(e.right))
+    if isinstance(e, S.Func):
+        name = e.name
+        return _lift1(lambda a: apply_scalar(name, a), _expr_column(e.arg))
+    if isinstance(e, S.Func2):
+        name = e.name
+        return _lift(lambda a, b: apply_scalar(name, a, b), _expr_column(e.left), _expr_column(e.right))
     raise STLError(f"online monitoring cannot evaluate {type(e).__name__}")
 
 
@@ -531,6 +556,8 @@ def _formula_column(f: S.Formula) -> Column:
         return _lift1(_neg1, _formula_column(f.arg))
     if isinstance(f, (S.And, S.Or, S.Implies, S.Iff)):
         return _lift(_BOOL2[type(f)], _formula_column(f.left), _formula_column(f.right))
+    if isinstance(f, S.Derived):
+        return _formula_column(f.expand())
     raise STLError(f"online monitoring cannot evaluate {type(f).__name__}")
 
 
@@ -601,6 +628,31 @@ class _Pointwise(_Node):
             a.drop(stop)
 
 
+class _Step(_Node):
+    """``prev`` (``offset = -1``) / ``next`` (``+1``): the child one sample before / after,
+    ``+inf`` where there is none (the first sample / the last one, known at the end)."""
+
+    def __init__(self, clock: _Clock, child: _Node, offset: int) -> None:
+        super().__init__()
+        self.clock = clock
+        self.child = child
+        self.offset = offset
+
+    def advance(self, final: bool) -> None:
+        child, out, off = self.child, self.buf, self.offset
+        i, n = self.count, self.clock.count
+        while i < n:
+            j = i + off
+            if 0 <= j < child.count:
+                out.append(child.buf[j - child.base])
+            elif j < 0 or (final and j >= n):
+                out.append(_INF)
+            else:
+                break
+            i += 1
+        child.drop(max(i + off, 0))
+
+
 class _Bounds:
     """Window ``lo .. hi`` of each sample, from the time stamps, as in ``docs/semantics.md``.
 
@@ -618,10 +670,13 @@ class _Bounds:
         self.hi = -1
         self.pending = -1  # a future window still open at the end of the stream so far
         self.plo = self.phi = 0
+        self.wait_until = -_INF
 
     def of(self, i: int, final: bool) -> bool:
         """Set ``lo``/``hi`` to the window of sample ``i``; False if later samples could change it."""
         clock = self.clock
+        if i == self.pending and not final and clock.last <= self.wait_until:
+            return False
         t, base, n, eps = clock.t, clock.base, clock.count, clock.eps
         ti = t[i - base]
         if self.past:
@@ -663,6 +718,7 @@ class _Bounds:
             hi += 1
         if hi + 1 >= n and not final:
             self.pending, self.plo, self.phi = i, lo, hi
+            self.wait_until = top  # eps only grows: no sample at or before this closes it
             return False
         if lo > i:
             clock.note_gap(t[lo - 1 - base], low)
