@@ -2,8 +2,7 @@
 
 Offline (NumPy, torch, the reference): every operator (``test_numpy_backend``,
 ``test_torch_backend``, ``test_parser``, ``test_peers`` cover them there). Online
-(``stl.online``): ``xor`` and the functions; ``prev``/``next``/``rise``/``fall`` are refused
-with a clear error.
+(``stl.online``): every operator too, checked here against the offline backend.
 """
 
 from __future__ import annotations
@@ -13,19 +12,14 @@ import pytest
 from hypothesis import given
 
 from stl import STLError, parse
-from stl import syntax as S
 from stl.online import Monitor
 from tests.stl.strategies import formulas, traces
 from tests.stl.test_online import SETTINGS, bounded, run_online
 
 
-def _pointwise_only(phi: S.Formula) -> bool:
-    return not any(isinstance(n, (S.Prev, S.Next, S.Rise, S.Fall)) for n in phi.walk())
-
-
 @SETTINGS
-@given(formulas(max_leaves=6, extended=True).filter(_pointwise_only), traces(max_len=25))
-def test_online_xor_and_functions_equal_offline(phi, trace):
+@given(formulas(max_leaves=6, extended=True), traces(max_len=25))
+def test_online_extended_operators_equal_offline(phi, trace):
     phi = bounded(phi)
     signals, time = trace
     stamps, online = run_online(phi, signals, time, [3, 1, 4])
