@@ -82,7 +82,8 @@ def robustness(
     """Dense-time robustness of ``formula``, signals held constant between samples.
 
     Args:
-        formula: the formula; ``prev`` and ``next`` (sample operators) are refused.
+        formula: the formula; ``prev``, ``next``, ``rise`` and ``fall`` (sample operators) are
+            refused.
         signals, time, dt: as :func:`stl.backends.numpy.robustness`.
         breakpoints: return ``(times, robustness)`` at every breakpoint of the robustness
             signal (the sample times among them) instead of the values at the samples.
@@ -102,7 +103,7 @@ def robustness(
         ([0.0, 0.5, 1.0], [1.0, -2.0, inf])
     """
     for node in formula.walk():
-        if isinstance(node, (S.Prev, S.Next)):
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):  # rise/fall: defined by prev
             raise STLError(
                 f"'{node}' counts samples: it has no meaning in dense time "
                 "(use interpolation='samples')"

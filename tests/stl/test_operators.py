@@ -1,6 +1,6 @@
 """Issue 13's operators in every evaluation mode: what each supports, and that they agree.
 
-Offline (NumPy, torch, the reference): every operator (``test_numpy_backend``,
+Offline, sampled time (NumPy, torch, the reference): every operator (``test_numpy_backend``,
 ``test_torch_backend``, ``test_parser``, ``test_peers`` cover them there). Online
 (``stl.online``): every operator too, checked here against the offline backend.
 """
@@ -39,3 +39,16 @@ def test_online_domain_error():
     mon = Monitor(parse("sqrt(x) > 1"))
     with pytest.raises(STLError, match=r"sqrt\(-1\) is undefined"):
         mon.update([0.0, 1.0], {"x": [4.0, -1.0]})
+
+
+@pytest.mark.parametrize("text", ["prev(x > 0)", "next(x > 0)", "G[0,1](rise(x > 0))", "fall(x > 0)"])
+def test_dense_time_refuses_sample_operators(text):
+    x, t = np.array([1.0, -1.0, 2.0]), np.array([0.0, 1.0, 3.0])
+    with pytest.raises(STLError, match="counts samples: it has no meaning in dense time"):
+        parse(text).robustness({"x": x}, t, interpolation="previous")
+
+
+def test_dense_time_xor_and_functions():
+    x, t = np.array([1.0, -1.0, 2.0, 4.0]), np.array([0.0, 1.0, 3.0, 4.0])
+    phi = parse("F[0,1](sqrt(abs(x)) > 1 xor x > 3)")
+    assert phi.robustness({"x": x}, t, interpolation="previous").tolist() == [0.0, 0.0, 2**0.5 - 1, -1.0]
