@@ -7,7 +7,7 @@ over K seeds (in parallel, on a local Ray or ``--address``), then the block betw
 from the studies: satisfied fractions (mean, 95% interval, minimum) of the defender and every
 baseline against the adapted attacker and every scripted environment on every test set, the
 score, training times next to the paper's code's, and each plugin's figures from seed S's run
-(copied to ``docs/figures/``). Everything outside the markers is left alone.
+(copied to ``figures/`` next to the results file). Everything outside the markers is left alone.
 
 A study that is complete is reused (``--fresh`` reruns it); an interrupted one is resumed.
 
@@ -103,7 +103,7 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
               + (f" ({paper} iterations in the paper's Appendix B)" if paper else "") + "."
               + (f" Wall time of the study: {wall:.0f} s." if wall else ""), ""]
     if run is not None:
-        figures = ROOT / "docs" / "figures"
+        figures = Path(args.results).parent / "figures"
         figures.mkdir(parents=True, exist_ok=True)
         report = json.loads((run / "report.json").read_text())
         for rel in report.get("plots", []):

@@ -2,14 +2,16 @@
 
 For every row of the runs' evaluation (controller, environment, test set, requirement), the
 satisfied fraction's mean, minimum and 95% confidence interval over the seeds (Student's t:
-``mean +- t(0.975, K-1) * sd / sqrt(K)``, with the sample standard deviation; no interval for
-K = 1), and the same for the sweep score and the training time. Seeds whose run failed are
-counted and listed, never averaged in.
+``mean +- t(0.975, K-1) * sd / sqrt(K)``, with the sample standard deviation, clipped to
+the quantity's range; no interval for K = 1), and the same for the sweep score and the
+training time. Seeds whose run failed are counted and listed, never averaged in.
 
 Example:
     >>> s = summarise_values([0.9, 1.0, 0.95])
     >>> round(s["mean"], 3), s["min"], round(s["ci_low"], 3), round(s["ci_high"], 3)
     (0.95, 0.9, 0.826, 1.074)
+    >>> round(summarise_values([0.9, 1.0, 0.95], bounds=(0, 1))["ci_high"], 3)
+    1.0
 """
 
 from __future__ import annotations
@@ -30,8 +32,12 @@ STUDY_CSV, STUDY_JSON, STUDY_MD = "study.csv", "study.json", "study.md"
 _KEY = ("controller", "environment", "test_set", "requirement")
 
 
-def summarise_values(values: Sequence[float]) -> dict[str, float]:
-    """``n``, ``mean``, ``min``, ``max``, ``sd`` and the 95% interval ``ci_low``, ``ci_high``."""
+def summarise_values(values: Sequence[float], bounds: tuple[float, float] | None = None
+                     ) -> dict[str, float]:
+    """``n``, ``mean``, ``min``, ``max``, ``sd`` and the 95% interval ``ci_low``, ``ci_high``.
+
+    ``bounds`` clip the interval to the quantity's range (a fraction cannot leave [0, 1]).
+    """
     import numpy as np
     from scipy import stats
 
@@ -43,8 +49,11 @@ def summarise_values(values: Sequence[float]) -> dict[str, float]:
     mean = float(x.mean())
     sd = float(x.std(ddof=1)) if n > 1 else math.nan
     half = float(stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n)) if n > 1 else math.nan
+    low, high = mean - half, mean + half
+    if bounds is not None and n > 1:
+        low, high = max(low, float(bounds[0])), min(high, float(bounds[1]))
     return {"n": n, "mean": mean, "min": float(x.min()), "max": float(x.max()), "sd": sd,
-            "ci_low": mean - half, "ci_high": mean + half}
+            "ci_low": low, "ci_high": high}
 
 
 def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
@@ -73,9 +82,10 @@ def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
             per_key.setdefault(tuple(row[k] for k in _KEY), []).append(row["satisfied_fraction"])
         scores.append(score.value)
         seconds.append(float(report["train_seconds"]))
-    rows = [{**dict(zip(_KEY, key)), **summarise_values(v)} for key, v in per_key.items()]
-    return {"seeds": seeds, "failed": failed, "rows": rows, "score": summarise_values(scores),
-            "train_seconds": summarise_values(seconds)}
+    unit = (0.0, 1.0)
+    rows = [{**dict(zip(_KEY, key)), **summarise_values(v, unit)} for key, v in per_key.items()]
+    return {"seeds": seeds, "failed": failed, "rows": rows, "score": summarise_values(scores, unit),
+            "train_seconds": summarise_values(seconds, (0.0, math.inf))}
 
 
 def _fmt(x: float, digits: int = 3) -> str:
