@@ -20,7 +20,8 @@ the requirement, checked from there on, fails).
 
 Exit status: 0 every requirement satisfied, 1 some requirement violated, 2 bad usage or bad
 input (the message says ``file:line:col: what``, with the offending line and a caret for
-formulas and specs), 130 interrupted.
+formulas and specs), 3 an internal error (one line; ``--debug`` shows the traceback), 130
+interrupted (see :mod:`stl._main`).
 
 This module never imports torch, and matplotlib only for ``--plot``.
 
@@ -120,7 +121,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Returns:
         the exit status: 0 all requirements satisfied (or a command other than ``check``
-        succeeded), 1 some requirement violated, 2 bad usage or bad input, 130 interrupted.
+        succeeded), 1 some requirement violated, 2 bad usage or bad input, 3 an internal
+        error, 130 interrupted.
 
     Example:
         >>> main(["print", "G[0,5](x<=1&y>0)"])
