@@ -23,12 +23,7 @@ from stl.errors import STLError, STLSyntaxError, TraceError
 from stl.traces import read_csv
 
 from . import reference
-
-
-def _csv(tmp_path, text: str | bytes, name: str = "trace.csv") -> str:
-    path = tmp_path / name
-    path.write_bytes(text if isinstance(text, bytes) else text.encode())
-    return str(path)
+from .test_cli import _csv
 
 
 @pytest.fixture
