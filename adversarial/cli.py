@@ -2,8 +2,8 @@
 
 ``advtrain --plugin NAME [--spec FILE] [--iterations N] [--seed S] [--device D] [--dt DT]
 [--out DIR] [--resume DIR] [--set KEY=VALUE ...] [--system KEY=VALUE ...] [--config FILE.toml]
-[--list-plugins] [--check-plugin NAME] [--list-params]`` trains, evaluates and writes a run
-directory (default ``runs/<plugin>-<timestamp>/``)::
+[--list-plugins] [--check-plugin NAME] [--list-params] [--tensorboard DIR]`` trains, evaluates
+and writes a run directory (default ``runs/<plugin>-<timestamp>/``)::
 
     config.json     resolved hyperparameters, system parameters and dt, seed, versions,
                     command line, git commit
@@ -40,17 +40,16 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import platform
 import shutil
 import subprocess
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stl._main import DEBUG_ENV, guarded
 from stl._output import atomic_write
 from stl.errors import STLError
 
@@ -86,36 +85,11 @@ def _train_parser() -> argparse.ArgumentParser:
                    help="run the conformance check on plugin NAME (with --system, --dt) and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-eval", action="store_true", help="train only; evaluate later with adveval")
+    p.add_argument("--tensorboard", metavar="DIR", help="also log the training metrics for "
+                   "TensorBoard into DIR (needs the tensorboard extra)")
     p.add_argument("--debug", action="store_true",
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     return p
-
-
-DEBUG_ENV = "STL_ADVERSARIAL_DEBUG"
-
-
-def _guarded(prog: str, run: Any, *, inputs: Sequence[str], debug: bool) -> int:
-    """``run()``'s status; an unexpected exception is one line and exit status 3.
-
-    The traceback is printed only with ``--debug`` or ``STL_ADVERSARIAL_DEBUG=1``; a crash must
-    never exit 1, the status of a diverged training.
-    """
-    try:
-        return int(run())
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # noqa: BLE001 - the point: nothing escapes as a traceback
-        where = ", ".join(i for i in inputs if i)
-        detail = " ".join(str(exc).split())[:200]
-        line = (f"{prog}: internal error{f' on {where}' if where else ''}: {type(exc).__name__}"
-                f"{f': {detail}' if detail else ''}")
-        if debug or os.environ.get(DEBUG_ENV, "").strip() not in ("", "0"):
-            print(line, file=sys.stderr)
-            traceback.print_exc(file=sys.stderr)
-        else:
-            print(f"{line} (a bug: --debug or {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
-        return 3
 
 
 def _fail(prog: str, err: BaseException) -> int:
@@ -213,27 +187,15 @@ def _print_table(report: dict[str, Any]) -> None:
     The full rows (mean and min robustness too) are in report.md and report.json; the terminal
     gets the figure people look for first.
     """
+    from rich.console import Console
+    from rich.table import Table
+
     from adversarial.report import satisfaction_tables
 
-    try:
-        from rich.console import Console
-        from rich.table import Table
-    except ImportError:  # pragma: no cover - rich is part of the train extra
-        Console = Table = None  # noqa: N806
-    console = None
-    if Console is not None:
-        console = Console()
-        if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
-            console = Console(width=140)
+    console = Console()
+    if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
+        console = Console(width=140)
     for title, header, body in satisfaction_tables(report):
-        if console is None:
-            print(title)
-            widths = [max(len(x) for x in col) for col in zip(header, *body)]
-            for row in (header, *body):
-                print("  ".join(x.rjust(w) if i else x.ljust(w)
-                                for i, (x, w) in enumerate(zip(row, widths))))
-            print()
-            continue
         table = Table(title=title, title_justify="left")
         table.add_column("controller")
         for env in header[1:]:
@@ -248,6 +210,16 @@ def _print_table(report: dict[str, Any]) -> None:
         if f["environment"] == "attacker":
             print(f"attacker falsifies {f['controller']} on {f['falsified_fraction']:.1%} "
                   f"of {f['lost_states']} lost states")
+
+
+def _print_score(run_dir: Path) -> None:
+    from adversarial.score import read_score
+
+    score = read_score(run_dir)
+    if score is not None:
+        print(f"score: {score.value:.3f} (defender's worst satisfied fraction on the {score.states} "
+              f"states not certified lost, against {score.environment}; tie-break "
+              f"{score.tiebreak:.4g})")
 
 
 def _num(x: Any) -> str:
@@ -300,12 +272,16 @@ def _check_device(device: str) -> None:
 def _evaluate_and_report(trainer: Any, run_dir: Path, out_dir: Path | None = None) -> dict[str, Any]:
     from adversarial.evaluation import evaluate
     from adversarial.report import write_report
+    from adversarial.score import SCORE_JSON, score_evaluation
     from adversarial.training import METRICS, read_metrics
 
     ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, trainer.config)
     metrics = read_metrics(run_dir / METRICS)
-    return write_report(out_dir or run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
-                        iterations=trainer.iteration, metrics=metrics)
+    report = write_report(out_dir or run_dir, trainer.system, ev,
+                          train_seconds=trainer.train_seconds, iterations=trainer.iteration,
+                          metrics=metrics)
+    _write_json((out_dir or run_dir) / SCORE_JSON, score_evaluation(ev).to_dict())
+    return report
 
 
 def _read_record(run_dir: Path) -> dict[str, Any]:
@@ -511,7 +487,7 @@ def train_main(argv: Sequence[str] | None = None) -> int:
     args = _train_parser().parse_args(argv)
     inputs = [args.resume or args.plugin or args.check_plugin or "", args.spec or "",
               args.config or ""]
-    return _guarded("advtrain", lambda: _train(args, argv), inputs=inputs, debug=args.debug)
+    return guarded("advtrain", lambda: _train(args, argv), inputs=inputs, debug=args.debug)
 
 
 def _write_failed(prog: str, err: OSError, trainer: Any) -> int:
@@ -556,11 +532,16 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             trainer, _ = _open_run(run_dir, args.device, args.iterations)
         else:
             trainer, run_dir = _new_run(args, argv)
+        callbacks = []
+        if args.tensorboard:
+            from adversarial.tensorboard import TensorBoardLog
+
+            callbacks.append(TensorBoardLog(args.tensorboard))
     except (STLError, OSError) as err:
         return _fail("advtrain", err)
     _set_threads(trainer.config.threads)
     try:
-        result = trainer.train(progress=not args.no_progress)
+        result = trainer.train(progress=not args.no_progress, callbacks=callbacks)
     except TrainingError as err:  # diverged: exit 1
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1
@@ -595,6 +576,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 130
     _print_table(report)
+    _print_score(run_dir)
     print(f"report: {run_dir / 'report.md'}")
     return 0
 
@@ -612,7 +594,7 @@ def eval_main(argv: Sequence[str] | None = None) -> int:
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     argv = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(argv)
-    return _guarded("adveval", lambda: _evaluate(args, argv), inputs=[args.run_dir],
+    return guarded("adveval", lambda: _evaluate(args, argv), inputs=[args.run_dir],
                     debug=args.debug)
 
 
@@ -652,5 +634,6 @@ def _evaluate(args: argparse.Namespace, argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 130
     _print_table(report)
+    _print_score(out_dir or run_dir)
     print(f"report: {(out_dir or run_dir) / 'report.md'}")
     return 0
