@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +36,7 @@ import numpy as np
 
 from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import LOST, UNDETERMINED, VIABLE, System
+from stl._output import atomic_write
 
 __all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
            "write_report"]
@@ -64,16 +64,13 @@ def evaluated_spec(spec: Any) -> str:
 
 def _atomic_write(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def _atomic_savefig(figure: Any, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
-    figure.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: figure.savefig(tmp, format=path.suffix.lstrip("."), dpi=110,
+                                                  bbox_inches="tight"))
 
 
 def _json_safe(value: Any) -> Any:

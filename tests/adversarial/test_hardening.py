@@ -228,6 +228,19 @@ def test_a_full_disk_for_metrics_or_the_report(registered_toy, tmp_path, capsys,
     assert "cannot write report.md: No space left on device" in _line(capsys, "adveval")
 
 
+def test_a_full_disk_while_plotting_leaves_no_temporary_file(run, capsys, monkeypatch):
+    from matplotlib.figure import Figure
+
+    def half_a_png(self, fname, *args, **kwargs):
+        Path(fname).write_bytes(b"\x89PNG half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(fname))
+
+    monkeypatch.setattr(Figure, "savefig", half_a_png)
+    assert eval_main([str(run)]) == 2
+    assert "No space left on device" in _line(capsys, "adveval")
+    assert [p for p in run.rglob(".*") if p.is_file()] == []
+
+
 def test_a_second_ctrl_c_during_an_iteration_exits_130(registered_toy, tmp_path, capsys, monkeypatch):
     real = training.Trainer._iteration
 
