@@ -142,7 +142,7 @@ def _sha256(text: str) -> str:
 # Every name advtrain writes in a run directory: none may be a symbolic link (whose target,
 # anywhere on the machine, would be replaced).
 _RUN_NAMES = (CONFIG_JSON, SPEC_FILE, "checkpoint.pt", "metrics.jsonl", "report.json", "report.md",
-              "plots", "scenarios", "evaluation.json")
+              "plots", "scenarios", "evaluation.json", "score.json")
 
 
 def _refuse_links(run_dir: Path) -> None:
