@@ -133,7 +133,8 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
         argv = trial_argv(params, setup, run_dir)
         trainer, _ = _new_run(_train_parser().parse_args(argv), argv)
     _set_threads(trainer.config.threads)
-    trainer.train(callbacks=[_ProgressReport(setup.eval_every, setup.progress_states, report)])
+    if trainer.iteration < trainer.config.iterations:  # a restarted, trained run is left as it is
+        trainer.train(callbacks=[_ProgressReport(setup.eval_every, setup.progress_states, report)])
     score = read_score(run_dir) if restarted else None
     if score is None:  # else it was evaluated before an interruption: score.json comes last
         _evaluate_and_report(trainer, run_dir)
