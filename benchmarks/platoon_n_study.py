@@ -65,8 +65,19 @@ def per_gap_table(run_dir: Path, sizes: list[int], n_test: int) -> list[dict]:
         spec.check_signals(system.signal_names())
         ev = evaluate(system, spec, defender, attacker, cfg.replace(n_test=n_test))
         counts = ev.certification
+        n_lost = counts.get("lost", 0)
+        by_set = {(r["controller"], r["environment"], r["requirement"], r["test_set"]): r
+                  for r in ev.rows}
         for r in ev.rows:
             rows.append({"cars": cars, **r, "states": counts})
+            if r["test_set"] == "all" and n_test > n_lost:
+                # "not lost" = viable + undetermined, from the "all" and "lost" counts
+                lost = by_set.get((r["controller"], r["environment"], r["requirement"], "lost"))
+                sat_lost = lost["satisfied_fraction"] * n_lost if lost else 0.0
+                frac = (r["satisfied_fraction"] * n_test - sat_lost) / (n_test - n_lost)
+                rows.append({"cars": cars, "controller": r["controller"],
+                             "environment": r["environment"], "requirement": r["requirement"],
+                             "test_set": "not lost", "satisfied_fraction": frac, "states": counts})
         print(f"{cars} cars: certified {counts}", flush=True)
     return rows
 
