@@ -8,12 +8,14 @@ subclass plus its baselines and scripted environments. Shared physics lives in p
 imported relatively. The specs the plugins ship live in ``specs/`` at the repository root and are
 installed as the data package ``stl_adversarial_plugins.specs`` (see :func:`spec_file`).
 
-=========== ============================================ ======================================
-name        class                                        system
-=========== ============================================ ======================================
-``platoon`` ``stl_adversarial_plugins.platoon:Platoon``  two cars: adversarial leader, defended
-                                                         follower
-=========== ============================================ ======================================
+============ ============================================== ====================================
+name         class                                          system
+============ ============================================== ====================================
+``platoon``  ``stl_adversarial_plugins.platoon:Platoon``    two cars: adversarial leader,
+                                                            defended follower
+``cartpole`` ``stl_adversarial_plugins.cartpole:CartPole``  cart-pole: adversarial friction and
+                                                            a moving target
+============ ============================================== ====================================
 """
 
 from __future__ import annotations
