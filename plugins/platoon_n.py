@@ -103,7 +103,9 @@ class PlatoonNParams(PlatoonParams):
 
     cars: int = field(default=4, metadata={
         "doc": f"number of cars including the leader, {MIN_CARS} to {MAX_CARS}", "unit": "1"})
-    gap_softness: float = field(default=1.0, metadata={
+    # 20 m: far above the gap differences that matter, so the gradient of d_min is close to the
+    # mean over the gaps (each follower learns from its own gap); docs/platoon-n.md, "Training".
+    gap_softness: float = field(default=20.0, metadata={
         "doc": "temperature of the softmin/softmax that spreads the gradient of d_min and d_max "
                "over the gaps (their values stay exact; 0: the gradient of the hard min/max)",
         "unit": "m"})
