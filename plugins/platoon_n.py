@@ -145,10 +145,11 @@ class PlatoonN(System):
     # every car constant the two-car platoon lets change.
     evaluation_params = ("cars", "gap_softness", *Platoon.evaluation_params)
     # The two-car recipe (docs/training.md): the same horizon curriculum, worst-case scripted
-    # leaders in the defender's objective and a diverse attacker population.
+    # leaders in the defender's objective and a diverse attacker population; twice the
+    # iterations (each follower's gradient is a share of the mean over the gaps, docs/platoon-n.md).
     default_hparams = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
-        "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
+        "iterations": 240, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
         "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
