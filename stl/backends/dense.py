@@ -183,7 +183,7 @@ def _window(ctx: _Ctx, node: S.Formula, *args: _Signal) -> _Signal:
     b_out = np.unique(np.clip(np.concatenate(cand), ctx.t0, ctx.t1))
     out_pos = _positions(b_out)
     # The grid: output positions, their window ends, every atom of the arguments.
-    ends = [out_pos + (d if past else -d) for d in shifts if math.isfinite(d)]
+    ends = [out_pos - d for d in shifts if math.isfinite(d)]
     grid = np.concatenate([out_pos, _positions(b_in), *ends])
     grid = np.unique(grid[(grid >= ctx.t0) & (grid <= ctx.t1)])
     idx = _atom_index(b_in, grid, ctx.eps)
