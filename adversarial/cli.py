@@ -2,8 +2,8 @@
 
 ``advtrain --plugin NAME [--spec FILE] [--iterations N] [--seed S] [--device D] [--dt DT]
 [--out DIR] [--resume DIR] [--set KEY=VALUE ...] [--system KEY=VALUE ...] [--config FILE.toml]
-[--list-plugins] [--check-plugin NAME] [--list-params]`` trains, evaluates and writes a run
-directory (default ``runs/<plugin>-<timestamp>/``)::
+[--list-plugins] [--check-plugin NAME] [--list-params] [--tensorboard DIR]`` trains, evaluates
+and writes a run directory (default ``runs/<plugin>-<timestamp>/``)::
 
     config.json     resolved hyperparameters, system parameters and dt, seed, versions,
                     command line, git commit
@@ -85,6 +85,8 @@ def _train_parser() -> argparse.ArgumentParser:
                    help="run the conformance check on plugin NAME (with --system, --dt) and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-eval", action="store_true", help="train only; evaluate later with adveval")
+    p.add_argument("--tensorboard", metavar="DIR", help="also log the training metrics for "
+                   "TensorBoard into DIR (needs the tensorboard extra)")
     p.add_argument("--debug", action="store_true",
                    help=f"show the traceback of an internal error (also {DEBUG_ENV}=1)")
     return p
@@ -210,6 +212,16 @@ def _print_table(report: dict[str, Any]) -> None:
                   f"of {f['lost_states']} lost states")
 
 
+def _print_score(run_dir: Path) -> None:
+    from adversarial.score import read_score
+
+    score = read_score(run_dir)
+    if score is not None:
+        print(f"score: {score.value:.3f} (defender's worst satisfied fraction on the {score.states} "
+              f"states not certified lost, against {score.environment}; tie-break "
+              f"{score.tiebreak:.4g})")
+
+
 def _num(x: Any) -> str:
     return f"{x:.4g}" if isinstance(x, float) else str(x)
 
@@ -260,12 +272,16 @@ def _check_device(device: str) -> None:
 def _evaluate_and_report(trainer: Any, run_dir: Path, out_dir: Path | None = None) -> dict[str, Any]:
     from adversarial.evaluation import evaluate
     from adversarial.report import write_report
+    from adversarial.score import SCORE_JSON, score_evaluation
     from adversarial.training import METRICS, read_metrics
 
     ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, trainer.config)
     metrics = read_metrics(run_dir / METRICS)
-    return write_report(out_dir or run_dir, trainer.system, ev, train_seconds=trainer.train_seconds,
-                        iterations=trainer.iteration, metrics=metrics)
+    report = write_report(out_dir or run_dir, trainer.system, ev,
+                          train_seconds=trainer.train_seconds, iterations=trainer.iteration,
+                          metrics=metrics)
+    _write_json((out_dir or run_dir) / SCORE_JSON, score_evaluation(ev).to_dict())
+    return report
 
 
 def _read_record(run_dir: Path) -> dict[str, Any]:
@@ -516,11 +532,16 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             trainer, _ = _open_run(run_dir, args.device, args.iterations)
         else:
             trainer, run_dir = _new_run(args, argv)
+        callbacks = []
+        if args.tensorboard:
+            from adversarial.tensorboard import TensorBoardLog
+
+            callbacks.append(TensorBoardLog(args.tensorboard))
     except (STLError, OSError) as err:
         return _fail("advtrain", err)
     _set_threads(trainer.config.threads)
     try:
-        result = trainer.train(progress=not args.no_progress)
+        result = trainer.train(progress=not args.no_progress, callbacks=callbacks)
     except TrainingError as err:  # diverged: exit 1
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1
@@ -555,6 +576,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 130
     _print_table(report)
+    _print_score(run_dir)
     print(f"report: {run_dir / 'report.md'}")
     return 0
 
@@ -612,5 +634,6 @@ def _evaluate(args: argparse.Namespace, argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 130
     _print_table(report)
+    _print_score(out_dir or run_dir)
     print(f"report: {(out_dir or run_dir) / 'report.md'}")
     return 0
