@@ -7,7 +7,7 @@ BIN     := $(VENV)/bin
 TORCH   ?= torch==2.13.0
 LATEST  ?= .venv-torch-latest
 
-.PHONY: demo test test-torch-latest bench lint clean venv
+.PHONY: demo test test-torch-latest bench lint clean venv reproduce
 
 # stlrom builds from source and needs flex, bison, cmake and a C++ compiler.
 define build_tools
@@ -55,6 +55,12 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/stl_online.py
 	$(BIN)/python benchmarks/stl_torch.py
 	$(BIN)/python benchmarks/train_speed.py
+
+# Multi-seed studies of every built-in plugin (advsweep --seeds, on a local Ray), written into
+# docs/results.md between its reproduce markers; SEEDS=5 for more.
+SEEDS   ?= 3
+reproduce: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/reproduce.py --seeds $(SEEDS)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
