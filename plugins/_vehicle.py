@@ -36,22 +36,27 @@ Example:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
+from ._powertrain import Powertrain
+
 __all__ = [
-    "CarModel", "follower_can_keep_gap", "lag_follower_gap_range", "leaky_clamp", "run_accelerations",
+    "CarModel", "ElectricCar", "follower_can_keep_gap", "lag_follower_gap_range", "leaky_clamp",
+    "run_accelerations", "run_open_loop",
 ]
 
 
-def leaky_clamp(x: torch.Tensor, low: float, high: float, leak: float = 1.0) -> torch.Tensor:
+def leaky_clamp(x: torch.Tensor, low: float | torch.Tensor, high: float | torch.Tensor,
+                leak: float = 1.0) -> torch.Tensor:
     """``clamp(x, low, high)`` in value; gradient 1 inside, ``leak`` outside the bounds.
 
     Args:
         x: any tensor.
-        low, high: the bounds (``low <= high``).
+        low, high: the bounds (``low <= high``), numbers or tensors broadcastable to ``x``
+            (state-dependent bounds: their gradient is not propagated through the clamp).
         leak: gradient factor where ``x`` is clamped (1: straight-through, 0: hard clamp).
 
     Returns:
@@ -67,6 +72,8 @@ def leaky_clamp(x: torch.Tensor, low: float, high: float, leak: float = 1.0) -> 
     hard = x.clamp(low, high)
     if leak == 0.0:
         return hard
+    if leak == 1.0:  # straight-through: the same value and gradient, a shorter autograd graph
+        return x + (hard - x).detach()
     inside = (x >= low) & (x <= high)
     # Outside the box: the value is the clamped one, the gradient is leak * dx.
     return torch.where(inside, x, hard.detach() + leak * (x - x.detach()))
@@ -115,6 +122,16 @@ class CarModel:
         v_next = leaky_clamp(v + (a - self.friction) * dt, 0.0, self.v_max, self.leak)
         return x + dt * (v + v_next) / 2, v_next
 
+    def next_speed_bounds(self, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo(v), hi(v))``: the interval of speeds reachable in one step from ``v`` (NumPy)."""
+        alpha, beta = self.rate_limits(dt)
+        return np.maximum(0.0, v - beta), np.minimum(self.v_max, v + alpha)
+
+    def open_loop_speed(self, v: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The next speed under the acceleration command ``u`` (NumPy, broadcast)."""
+        a = np.clip(u, self.a_min, self.a_max)
+        return np.clip(v + (a - self.friction) * dt, 0.0, self.v_max)
+
     def action_for_speed(self, v: torch.Tensor, target: torch.Tensor, dt: float) -> torch.Tensor:
         """The acceleration that brings speed ``v`` as close to ``target`` as one step allows.
 
@@ -123,6 +140,175 @@ class CarModel:
         """
         a = (target - v) / dt + self.friction
         return a.clamp(self.a_min, self.a_max)
+
+
+@dataclass(frozen=True)
+class ElectricCar:
+    """A car driven by motor torque ``T_m`` and friction-brake torque ``T_b`` (the energy platoon).
+
+    Per step of ``dt``, with ``omega = r_g v / R_e`` the motor speed [rad/s] at the step's start::
+
+        T_m <- clamp(T_m, -T_max(omega), T_max(omega))          Nm  (motor and regeneration)
+        T_b <- clamp(T_b, 0, T_b_max)                           Nm  (friction brake)
+        a   =  (T_m r_g - T_b) / (R_e m) - C_r g - k v^2        m/s^2, k = rho C_a S / (2 m)
+        v'  =  clamp(v + a dt, 0, v_max)
+        x'  =  x + dt (v + v') / 2
+
+    The paper's ``m x'' = T_w / R_e - C_r m g - rho C_a S x'^2 / 2`` with ``T_w = T_m r_g - T_b``:
+    the brake torque opposes the motion (the reference writes ``+ T_b`` with the brake's sign
+    folded in). The rolling term is a force, not multiplied by the speed (the public code's
+    bug). Speeds never go negative: a brake (or a regenerating motor) that would reverse the car
+    within a step stops it instead, so a brake cannot push a stopped car backwards, and a
+    stopped car stays stopped unless its motor beats rolling resistance. ``v_max`` is the motor's
+    top speed, ``omega_max R_e / r_g`` (34.2 m/s for the paper's tables).
+
+    The same two facts as :class:`CarModel` hold, with speed-dependent limits:
+
+    * the speeds reachable in one step from ``v`` are exactly ``[lo(v), hi(v)]``, ``lo`` from
+      full regeneration plus full brake, ``hi`` from full motor torque (the step is continuous
+      and monotone in the torques), and ``x'`` depends on the torques only through ``v'``;
+    * ``lo`` and ``hi`` are nondecreasing in ``v`` when ``dt (c L + 2 k v_max) < 1``, ``L`` the
+      torque limit's steepest slope and ``c = r_g^2 / (R_e^2 m)`` (0.018 for the paper's car at
+      ``dt = 0.05``): see :meth:`monotone`.
+
+    Example:
+        >>> car = ElectricCar()
+        >>> [round(float(x), 4) for x in (car.v_max, car.top_acceleration(20.0), car.full_brake(20.0))]
+        [34.2, 5.9186, -14.8969]
+    """
+
+    mass: float = 800.0
+    rho: float = 1.22
+    drag: float = 0.4
+    area: float = 2.0
+    rolling: float = 8e-3
+    g: float = 9.81
+    gear: float = 10.0
+    wheel: float = 0.3
+    brake_max: float = 2000.0
+    leak: float = 1.0
+    powertrain: Powertrain = field(default_factory=Powertrain.default)
+
+    @property
+    def v_max(self) -> float:
+        """Top speed [m/s]: the motor's top speed ``omega_max`` at the wheel."""
+        return self.powertrain.omega_max * self.wheel / self.gear
+
+    @property
+    def k(self) -> float:
+        """Aerodynamic deceleration per speed squared ``rho C_a S / (2 m)`` [1/m]."""
+        return 0.5 * self.rho * self.drag * self.area / self.mass
+
+    def omega(self, v):
+        """Motor speed [rad/s] at car speed ``v`` [m/s] (tensor or array)."""
+        return self.gear * v / self.wheel
+
+    def resistance(self, v):
+        """Rolling plus aerodynamic deceleration ``C_r g + k v^2`` [m/s^2] (tensor or array)."""
+        return self.rolling * self.g + self.k * v * v
+
+    def monotone(self, dt: float) -> bool:
+        """Whether ``lo`` and ``hi`` are nondecreasing for this ``dt`` (the certification needs it)."""
+        c = self.gear**2 / (self.wheel**2 * self.mass)
+        return dt * (c * self.powertrain.max_limit_slope() + 2 * self.k * self.v_max) < 1.0
+
+    # --- torch ----------------------------------------------------------------------------
+
+    def torque_bound(self, v: torch.Tensor) -> torch.Tensor:
+        """``T_max(omega(v))`` [Nm]: the motor torque box is ``[-T_max, T_max]``; ``v``'s shape."""
+        return self.powertrain.torque_limit(self.omega(v))
+
+    def advance(self, x: torch.Tensor, v: torch.Tensor, torque: torch.Tensor, brake: torch.Tensor,
+                dt: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One step: ``(x', v', T_m, T_b)``, the torques as applied (clamped into their boxes).
+
+        Args:
+            x, v, torque, brake: tensors of one shape ``[...]`` (m, m/s, Nm, Nm).
+            dt: step length [s].
+
+        Example:
+            >>> car = ElectricCar()
+            >>> one = torch.ones(1, dtype=torch.float64)
+            >>> x, v, tm, tb = car.advance(0 * one, 20 * one, 500 * one, -1 * one, 0.05)
+            >>> round(tm.item(), 4), tb.item(), round(v.item(), 6)  # clamped to T_max(667 rad/s)
+            (149.7856, 0.0, 20.295929)
+        """
+        bound = self.torque_bound(v.detach())
+        torque = leaky_clamp(torque, -bound, bound, self.leak)
+        brake = leaky_clamp(brake, 0.0, self.brake_max, self.leak)
+        a = (torque * self.gear - brake) / (self.wheel * self.mass) - self.resistance(v)
+        v_next = leaky_clamp(v + a * dt, 0.0, self.v_max, self.leak)
+        return x + dt * (v + v_next) / 2, v_next, torque, brake
+
+    def energy(self, dx: torch.Tensor, torque: torch.Tensor, brake: torch.Tensor, dt: float
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Energies of one step [J]: ``(electric, motor work, brake work)``.
+
+        ``dx`` is the distance covered in the step and ``torque``, ``brake`` the applied torques.
+        The wheel forces act over ``dx``, so the motor's mechanical work is ``T_m r_g dx / R_e``
+        (negative when regenerating) and the brake dissipates ``T_b dx / R_e >= 0``; with the
+        trapezoidal position update these works and the resistances add up to the change of
+        kinetic energy exactly (while no speed bound is reached). The electric energy is the
+        paper's power ``T_m omega eta^(-sign T_m)`` at the step's mean motor speed
+        ``omega = r_g dx / (R_e dt)``, times ``dt``.
+        """
+        work = torque * self.gear * dx / self.wheel
+        omega = self.gear * dx / (self.wheel * dt)
+        electric = self.powertrain.power(omega, torque) * dt
+        return electric, work, brake * dx / self.wheel
+
+    def torques_for_speed(self, v: torch.Tensor, target: torch.Tensor, dt: float
+                          ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The torques ``(T_m, T_b)`` that bring speed ``v`` as close to ``target`` as one step allows.
+
+        Regeneration first, the friction brake only for what the motor cannot absorb: the wheel
+        torque needed is ``W = R_e m ((target - v) / dt + C_r g + k v^2)``; ``T_m = clamp(W / r_g,
+        -T_max, T_max)`` and ``T_b = clamp(T_m r_g - W, 0, T_b_max)``. For a target in
+        ``[lo(v), hi(v)]`` the next speed is ``target`` (up to round-off).
+        """
+        wheel_torque = self.wheel * self.mass * ((target - v) / dt + self.resistance(v))
+        bound = self.torque_bound(v)
+        torque = torch.minimum(torch.maximum(wheel_torque / self.gear, -bound), bound)
+        brake = (torque * self.gear - wheel_torque).clamp(0.0, self.brake_max)
+        return torque, brake
+
+    def speed_bounds(self, v: torch.Tensor, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(lo(v), hi(v))`` in torch (the same arithmetic as :meth:`next_speed_bounds`)."""
+        bound = self.torque_bound(v)
+        up = bound * self.gear / (self.wheel * self.mass)
+        down = (bound * self.gear + self.brake_max) / (self.wheel * self.mass)
+        drag = self.resistance(v)
+        return ((v - (down + drag) * dt).clamp(0.0, self.v_max),
+                (v + (up - drag) * dt).clamp(0.0, self.v_max))
+
+    # --- NumPy (certification) ------------------------------------------------------------
+
+    def top_acceleration(self, v):
+        """Net acceleration at full motor torque [m/s^2] at speed ``v`` (before the speed clamp)."""
+        bound = self.powertrain.torque_limit_np(self.omega(v))
+        return bound * self.gear / (self.wheel * self.mass) - self.resistance(v)
+
+    def full_brake(self, v):
+        """Net acceleration at full regeneration and full brake [m/s^2] (before the speed clamp)."""
+        bound = self.powertrain.torque_limit_np(self.omega(v))
+        return -(bound * self.gear + self.brake_max) / (self.wheel * self.mass) - self.resistance(v)
+
+    def next_speed_bounds(self, v: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo(v), hi(v))``: the interval of speeds reachable in one step from ``v`` (NumPy)."""
+        return (np.clip(v + self.full_brake(v) * dt, 0.0, self.v_max),
+                np.clip(v + self.top_acceleration(v) * dt, 0.0, self.v_max))
+
+    def open_loop_speed(self, v: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The next speed under the pedal ``u`` in ``[-1, 1]`` (NumPy, broadcast).
+
+        ``u >= 0``: motor torque ``u T_max``, no brake; ``u < 0``: regeneration ``u T_max`` and
+        brake ``-u T_b_max``. Pedal 1 is full throttle (``hi``), -1 full braking (``lo``), 0 coasting.
+        """
+        u = np.clip(u, -1.0, 1.0)
+        bound = self.powertrain.torque_limit_np(self.omega(v))
+        wheel = u * bound * self.gear + np.minimum(u, 0.0) * self.brake_max
+        return np.clip(v + (wheel / (self.wheel * self.mass) - self.resistance(v)) * dt,
+                       0.0, self.v_max)
 
 
 # --- reachability of a follower behind a leader (NumPy, float64) ------------------------------
@@ -143,13 +329,29 @@ def run_accelerations(
         >>> np.round(v, 4).tolist()
         [[10.0, 10.4902, 10.9804]]
     """
+    return run_open_loop(x0, v0, accel, car, dt)
+
+
+def run_open_loop(
+    x0: np.ndarray, v0: np.ndarray, commands: np.ndarray, car: CarModel | ElectricCar, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and speeds ``[N, K + 1]`` of cars driven open loop by ``commands [N, K]`` (or ``[K]``).
+
+    A command is whatever ``car.open_loop_speed`` takes: an acceleration for :class:`CarModel`,
+    a pedal in ``[-1, 1]`` for :class:`ElectricCar` (1: full motor torque at every speed).
+
+    Example:
+        >>> x, v = run_open_loop(np.zeros(1), np.full(1, 20.0), np.ones(2), ElectricCar(), 0.05)
+        >>> np.round(v, 4).tolist()
+        [[20.0, 20.2959, 20.5889]]
+    """
     x0, v0 = np.asarray(x0, dtype=np.float64), np.asarray(v0, dtype=np.float64)
-    accel = np.broadcast_to(np.asarray(accel, dtype=np.float64), (x0.shape[0], np.shape(accel)[-1]))
+    commands = np.asarray(commands, dtype=np.float64)
+    commands = np.broadcast_to(commands, (x0.shape[0], np.shape(commands)[-1]))
     xs, vs = [x0], [v0]
     x, v = x0, v0
-    for k in range(accel.shape[1]):
-        a = np.clip(accel[:, k], car.a_min, car.a_max)
-        v_next = np.clip(v + (a - car.friction) * dt, 0.0, car.v_max)
+    for k in range(commands.shape[1]):
+        v_next = car.open_loop_speed(v, commands[:, k], dt)
         x, v = x + dt * (v + v_next) / 2, v_next
         xs.append(x)
         vs.append(v)
@@ -164,12 +366,13 @@ def lag_follower_gap_range(
     prefix_accel: np.ndarray,
     prefix_steps: np.ndarray,
     offset: np.ndarray,
-    car: CarModel,
+    car: CarModel | ElectricCar,
     dt: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Smallest and largest gap ``[N, M]`` of the lag-matching follower behind a given leader.
 
-    The follower drives open loop at ``prefix_accel[m]`` for ``prefix_steps[m]`` steps, then
+    The follower drives open loop at ``prefix_accel[m]`` for ``prefix_steps[m]`` steps (a
+    command of ``car.open_loop_speed``: an acceleration, or an :class:`ElectricCar` pedal), then
     matches the leader's current speed plus ``offset[m]`` as closely as one step allows:
     ``v_f[k+1] = clip(clip(v_l[k] + offset, 0, v_max), lo(v_f[k]), hi(v_f[k]))``. Each of the
     ``M`` strategies is run against each of the ``N`` leader trajectories ``x_l, v_l [N, K + 1]``;
@@ -178,8 +381,7 @@ def lag_follower_gap_range(
     Returns:
         ``(gap_min, gap_max)``, each ``[N, M]``.
     """
-    alpha, beta = car.rate_limits(dt)
-    u = np.clip(np.asarray(prefix_accel, dtype=np.float64), car.a_min, car.a_max)[None, :]
+    u = np.asarray(prefix_accel, dtype=np.float64)[None, :]
     n = np.asarray(prefix_steps)[None, :]
     theta = np.asarray(offset, dtype=np.float64)[None, :]
     x_f = np.repeat(np.asarray(x_f0, dtype=np.float64)[:, None], u.shape[1], axis=1)
@@ -187,10 +389,9 @@ def lag_follower_gap_range(
     gap = x_l[:, :1] - x_f
     lo_gap, hi_gap = gap.copy(), gap.copy()
     for k in range(x_l.shape[1] - 1):
-        open_loop = np.clip(v_f + (u - car.friction) * dt, 0.0, car.v_max)
+        open_loop = car.open_loop_speed(v_f, u, dt)
         target = np.clip(v_l[:, k : k + 1] + theta, 0.0, car.v_max)
-        matching = np.clip(target, np.maximum(0.0, v_f - beta),
-                           np.minimum(car.v_max, v_f + alpha))
+        matching = np.clip(target, *car.next_speed_bounds(v_f, dt))
         v_next = np.where(k < n, open_loop, matching)
         x_f, v_f = x_f + dt * (v_f + v_next) / 2, v_next
         gap = x_l[:, k + 1 : k + 2] - x_f

@@ -337,7 +337,7 @@ class Platoon(System):
 
 
 class PID(Controller):
-    """PID on the gap error ``e = 6 - d`` (the middle of ``[2, 10]``), output clamped to ``[-5, 5]``.
+    """PID on the gap error ``e = 6 - d`` (the middle of ``[2, 10]``), output clamped to ``[-limit, limit]``.
 
     ``a_f = -(kp e + ki sum(e dt) + kd de/dt) + feedforward`` with ``de/dt = -(v_l - v_f)``, the
     exact derivative of the measurement (so derivative-on-error and derivative-on-measurement
@@ -352,9 +352,9 @@ class PID(Controller):
     """
 
     def __init__(self, dt: float, kp: float, ki: float, kd: float, feedforward: float = 0.0,
-                 reference: float = 6.0, i_max: float = 50.0) -> None:
+                 reference: float = 6.0, i_max: float = 50.0, limit: float = 5.0) -> None:
         self.dt, self.kp, self.ki, self.kd = dt, kp, ki, kd
-        self.feedforward, self.reference, self.i_max = feedforward, reference, i_max
+        self.feedforward, self.reference, self.i_max, self.limit = feedforward, reference, i_max, limit
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         return state.new_zeros(state.shape[0])
@@ -364,7 +364,7 @@ class PID(Controller):
         err = d - self.reference  # = -e: positive when the follower is too far back
         integral = (memory + err * self.dt).clamp(-self.i_max, self.i_max)
         u = self.kp * err + self.ki * integral + self.kd * (v_l - v_f) + self.feedforward
-        return u.clamp(-5.0, 5.0)[:, None], integral
+        return u.clamp(-self.limit, self.limit)[:, None], integral
 
 
 class ConstantTimeHeadway(Controller):
@@ -380,9 +380,9 @@ class ConstantTimeHeadway(Controller):
     """
 
     def __init__(self, dt: float, gap0: float, headway: float, kp: float, kd: float,
-                 feedforward: float = 0.0) -> None:
+                 feedforward: float = 0.0, limit: float = 5.0) -> None:
         self.dt, self.gap0, self.headway, self.kp, self.kd = dt, gap0, headway, kp, kd
-        self.feedforward = feedforward
+        self.feedforward, self.limit = feedforward, limit
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
         return None
@@ -391,7 +391,7 @@ class ConstantTimeHeadway(Controller):
         v_l, v_f, d = obs.unbind(-1)
         desired = self.gap0 + self.headway * v_f
         u = self.kp * (d - desired) + self.kd * (v_l - v_f) + self.feedforward
-        return u.clamp(-5.0, 5.0)[:, None], None
+        return u.clamp(-self.limit, self.limit)[:, None], None
 
 
 class LagFollower(Controller):
