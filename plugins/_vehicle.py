@@ -69,14 +69,14 @@ def leaky_clamp(x: torch.Tensor, low: float | torch.Tensor, high: float | torch.
         >>> y.tolist(), x.grad.tolist()
         ([0.0, 0.5, 1.0], [0.5, 1.0, 0.5])
     """
-    hard = x.clamp(low, high)
-    if leak == 0.0:
-        return hard
+    # The gradient is built here, never taken from torch's clamp: what clamp passes back at
+    # exactly x == low or x == high changed between torch versions (2.13 -> 2.14).
+    hard = x.detach().clamp(low, high)
     if leak == 1.0:  # straight-through: the same value and gradient, a shorter autograd graph
-        return x + (hard - x).detach()
+        return x + (hard - x.detach())
     inside = (x >= low) & (x <= high)
-    # Outside the box: the value is the clamped one, the gradient is leak * dx.
-    return torch.where(inside, x, hard.detach() + leak * (x - x.detach()))
+    # Inside (bounds included): x itself. Outside: the clamped value, with gradient leak * dx.
+    return torch.where(inside, x, hard + leak * (x - x.detach()))
 
 
 @dataclass(frozen=True)
