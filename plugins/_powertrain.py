@@ -36,7 +36,7 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cache, cached_property, lru_cache
 from importlib import resources
 
 import numpy as np
@@ -50,7 +50,7 @@ def _read_rows(name: str) -> list[list[str]]:
     return [row for row in csv.reader(io.StringIO(text)) if row and not row[0].startswith("#")]
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_table(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """A table of the package data: ``(row_axis [R], values [R] or [R, C], column_axis [C] or None)``.
 

@@ -160,7 +160,9 @@ class ElectricCar:
     bug). Speeds never go negative: a brake (or a regenerating motor) that would reverse the car
     within a step stops it instead, so a brake cannot push a stopped car backwards, and a
     stopped car stays stopped unless its motor beats rolling resistance. ``v_max`` is the motor's
-    top speed, ``omega_max R_e / r_g`` (34.2 m/s for the paper's tables).
+    top speed, ``omega_max R_e / r_g`` (34.2 m/s for the paper's tables); a car commanded past it
+    is held there, and the motor torque it reports (and is charged for) is the torque that holds
+    it, not the command.
 
     The same two facts as :class:`CarModel` hold, with speed-dependent limits:
 
@@ -220,7 +222,8 @@ class ElectricCar:
 
     def advance(self, x: torch.Tensor, v: torch.Tensor, torque: torch.Tensor, brake: torch.Tensor,
                 dt: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One step: ``(x', v', T_m, T_b)``, the torques as applied (clamped into their boxes).
+        """One step: ``(x', v', T_m, T_b)``, the torques as applied (clamped into their boxes, the
+        motor's reduced to what holds ``v_max`` at top speed).
 
         Args:
             x, v, torque, brake: tensors of one shape ``[...]`` (m, m/s, Nm, Nm).
@@ -237,7 +240,12 @@ class ElectricCar:
         torque = leaky_clamp(torque, -bound, bound, self.leak)
         brake = leaky_clamp(brake, 0.0, self.brake_max, self.leak)
         a = (torque * self.gear - brake) / (self.wheel * self.mass) - self.resistance(v)
-        v_next = leaky_clamp(v + a * dt, 0.0, self.v_max, self.leak)
+        v_raw = v + a * dt
+        v_next = leaky_clamp(v_raw, 0.0, self.v_max, self.leak)
+        # At the motor's top speed the motor delivers only the torque that holds it there: the
+        # applied torque (and so the energy drawn) is what reaches exactly v_max.
+        over = v_raw - self.v_max
+        torque = torch.where(over > 0, torque - over * self.wheel * self.mass / (self.gear * dt), torque)
         return x + dt * (v + v_next) / 2, v_next, torque, brake
 
     def energy(self, dx: torch.Tensor, torque: torch.Tensor, brake: torch.Tensor, dt: float

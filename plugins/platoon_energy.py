@@ -22,9 +22,10 @@ name      unit   bounds        meaning
 ``e``     J      --            follower electric energy consumed since the start (net of regeneration)
 ========= ====== ============= ===================================================
 
-Actions, both players ``(T_m, T_b)`` [Nm]: the declared box is ``[-180, 180] x [0, 2000]``, the
-envelope of the speed-dependent motor box; :meth:`PlatoonEnergy.action_box` gives the box at a
-state, and :meth:`PlatoonEnergy.step` clamps the motor torque into it.
+Actions, both players ``(T_m, T_b)`` [Nm]. The box depends on the state
+(:meth:`PlatoonEnergy.action_bounds`: ``|T_m| <= T_max`` at the player's own motor speed); the
+declared :class:`ActionSpace` ``[-180, 180] x [0, 2000]`` is its envelope. The networks squash
+into the state's box; :meth:`PlatoonEnergy.step` clamps again.
 
 Observations (both players): ``(v_l, v_f, d)``, as in the paper.
 
@@ -40,15 +41,27 @@ Example:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
+from adversarial.errors import ConfigError
+from adversarial.pid import PID
+from adversarial.plotting import Panel, plot_runs, spec_thresholds
+from adversarial.profiles import (
+    Profile,
+    Scripted,
+    bang_bang,
+    constant,
+    full_high,
+    full_low,
+    schedule,
+    smooth_random,
+)
 from adversarial.system import (
     LOST,
     UNDETERMINED,
@@ -61,41 +74,70 @@ from adversarial.system import (
 )
 
 from ._vehicle import ElectricCar, lag_follower_gap_range, run_open_loop
-from .platoon import GAP_MAX, GAP_MIN, PID, ConstantTimeHeadway
+from .platoon import GAP_MAX, GAP_MIN
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "AccelerationToTorque", "EnergyAwarePID", "PlatoonEnergy", "TorqueLagFollower", "TorqueLeader",
-    "energy_summary",
+    "LEADERS", "AccelerationToTorque", "EnergyAwarePID", "PlatoonEnergy", "PlatoonEnergyParams",
+    "TorqueLagFollower", "energy_summary", "leader_profiles",
 ]
 
+#: The spec shipped with the plugin (found from the source tree, so editable installs work).
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon-energy.stl"
 
-_DEFAULT_PARAMS = {
-    "mass": 800.0, "rho": 1.22, "drag": 0.4, "area": 2.0, "rolling": 8e-3, "g": 9.81,
-    "gear": 10.0, "wheel": 0.3, "brake_max": 2000.0, "clamp_leak": 1.0,
-}
 _CERT_TOL = 1e-6
 # Open-loop pedal prefixes tried before lag matching (docs/platoon-energy.md, "Viable states").
 _PREFIX = ((0.0, 0),) + tuple((u, n) for u in (-1.0, 0.0, 1.0) for n in (1, 3))
 
 
-@dataclass
+@dataclass(frozen=True)
+class PlatoonEnergyParams:
+    """Vehicle constants of both cars (the paper's, Sec. 4.2; see :class:`ElectricCar`).
+
+    Set them with ``advtrain --system mass=1000``, a ``[system]`` table in the TOML config, or
+    ``PlatoonEnergy(params={"mass": 1000})``.
+
+    Raises:
+        ValueError: a value outside its range.
+    """
+
+    mass: float = field(default=800.0, metadata={"doc": "vehicle mass", "unit": "kg"})
+    rho: float = field(default=1.22, metadata={"doc": "air density", "unit": "kg/m^3"})
+    drag: float = field(default=0.4, metadata={"doc": "aerodynamic drag coefficient C_a", "unit": "1"})
+    area: float = field(default=2.0, metadata={"doc": "frontal area S", "unit": "m^2"})
+    rolling: float = field(default=8e-3, metadata={"doc": "rolling-resistance coefficient C_r", "unit": "1"})
+    g: float = field(default=9.81, metadata={"doc": "gravity", "unit": "m/s^2"})
+    gear: float = field(default=10.0, metadata={"doc": "gear ratio r_g (motor / wheel speed)", "unit": "1"})
+    wheel: float = field(default=0.3, metadata={"doc": "effective wheel radius R_e", "unit": "m"})
+    brake_max: float = field(default=2000.0, metadata={"doc": "largest friction-brake torque", "unit": "Nm"})
+    clamp_leak: float = field(default=1.0, metadata={
+        "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
+               "see plugins._vehicle.leaky_clamp)"})
+
+    def __post_init__(self) -> None:
+        for key in ("mass", "gear", "wheel", "brake_max", "g"):
+            if not 0 < getattr(self, key) < 1e6:  # NaN fails every comparison, so it lands here too
+                raise ValueError(f"{key} = {getattr(self, key)!r}: expected a number in (0, 1e6)")
+        for key in ("rho", "drag", "area", "rolling"):
+            if not 0 <= getattr(self, key) < 1e6:
+                raise ValueError(f"{key} = {getattr(self, key)!r}: expected a number in [0, 1e6)")
+        if not 0 <= self.clamp_leak <= 1:
+            raise ValueError(f"clamp_leak = {self.clamp_leak!r}: expected a number in [0, 1]")
+
+
 class PlatoonEnergy(System):
     """Two electric cars; the follower keeps ``2 <= x_l - x_f <= 10`` m and saves energy.
 
     Args:
-        dt: step length [s] (paper: 0.05).
-        params: vehicle constants (the paper's, both cars): ``mass`` 800 kg, ``rho`` 1.22 kg/m^3,
-            ``drag`` 0.4, ``area`` 2 m^2, ``rolling`` 8e-3, ``g`` 9.81 m/s^2, ``gear`` 10,
-            ``wheel`` 0.3 m, ``brake_max`` 2000 Nm, ``clamp_leak`` 1 (gradient factor of the
-            clamps outside their bounds, :func:`plugins._vehicle.leaky_clamp`).
+        params: the vehicle constants, :class:`PlatoonEnergyParams` (or a mapping of its fields).
+        dt: step length [s] (default 0.05, the paper's).
 
     Raises:
-        ValueError: an unknown parameter, a non-positive ``dt``, or a ``dt`` so large that the
-            step is no longer monotone in the speed (the certification's premise).
+        ConfigError: an unknown parameter, a value out of range, a non-positive ``dt``, or a
+            ``dt`` so large that the speed step is no longer monotone in the speed (the
+            certification's premise, :meth:`ElectricCar.monotone`).
     """
 
     name = "platoon-energy"
@@ -118,8 +160,14 @@ class PlatoonEnergy(System):
     attacker_obs = ("v_l", "v_f", "d")
     noise_dim = 2
     default_spec = SPEC_PATH
+    dt = 0.05
+    Params = PlatoonEnergyParams
+    # The networks see (v_l, v_f, d) and command torques whatever the constants.
+    evaluation_params = ("mass", "rho", "drag", "area", "rolling", "g", "brake_max")
+    # The platoon's recipe (docs/platoon.md): horizon curriculum 40 -> 100 steps, the defender
+    # trained against the worst of the attacker population and the worst-case scripted leaders.
     default_hparams = {
-        "dt": 0.05, "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
         "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
@@ -127,42 +175,38 @@ class PlatoonEnergy(System):
         "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
 
-    def __post_init__(self) -> None:
-        unknown = sorted(set(self.params) - set(_DEFAULT_PARAMS))
-        if unknown:
-            raise ValueError(f"PlatoonEnergy: unknown parameter(s) {unknown}; known: {sorted(_DEFAULT_PARAMS)}")
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise ValueError(f"PlatoonEnergy: dt must be a positive number, got {self.dt!r}")
-        self.params = {**_DEFAULT_PARAMS, **{k: float(v) for k, v in self.params.items()}}
-        if not self.car.monotone(self.dt):
-            raise ValueError(f"PlatoonEnergy: dt = {self.dt} is too large: the speed step must be "
-                             "monotone in the speed (see ElectricCar.monotone)")
+    def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
+        super().__init__(params, dt=dt)
+        p = self.params
+        self._car = ElectricCar(mass=p.mass, rho=p.rho, drag=p.drag, area=p.area, rolling=p.rolling,
+                                g=p.g, gear=p.gear, wheel=p.wheel, brake_max=p.brake_max,
+                                leak=p.clamp_leak)
+        if not self._car.monotone(self.dt):
+            raise ConfigError(f"dt = {self.dt} ({self.name}): too large, the speed step must be "
+                              "monotone in the speed (see ElectricCar.monotone)")
 
     @property
     def car(self) -> ElectricCar:
         """Both cars' physics (identical cars)."""
-        p = self.params
-        return ElectricCar(mass=p["mass"], rho=p["rho"], drag=p["drag"], area=p["area"],
-                           rolling=p["rolling"], g=p["g"], gear=p["gear"], wheel=p["wheel"],
-                           brake_max=p["brake_max"], leak=p["clamp_leak"])
+        return self._car
 
-    def action_box(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The follower's action box at ``state [B, 8]``: ``(low, high)``, each ``[B, 2]``.
+    def action_bounds(self, state: torch.Tensor, player: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """The box at ``state [B, 8]``: ``(low, high)``, each ``[B, 2]``.
 
-        ``T_m`` in ``[-T_max(omega(v_f)), T_max(omega(v_f))]``, ``T_b`` in ``[0, brake_max]``.
-        The leader's box is the same with ``v_l``: :meth:`leader_box`.
+        ``T_m`` in ``[-T_max(omega), T_max(omega)]`` at the player's own motor speed (``v_f`` for
+        the defender, ``v_l`` for the attacker), ``T_b`` in ``[0, brake_max]``: inside the
+        declared box (its envelope). Not differentiable in the state (a limit, not a lever).
+
+        Example:
+            >>> s = torch.tensor([[5.0, 30.0, 0.0, 10.0, 0, 0, 0, 0]], dtype=torch.float64)
+            >>> [[round(x, 2) for x in b[0].tolist()] for b in PlatoonEnergy().action_bounds(s, "attacker")]
+            [[-99.77, 0.0], [99.77, 2000.0]]
         """
-        return self._box(state[..., 3])
-
-    def leader_box(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The leader's action box at ``state [B, 8]`` (see :meth:`action_box`)."""
-        return self._box(state[..., 1])
-
-    def _box(self, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        bound = self.car.torque_bound(v)
+        self.action_space(player)  # validates the name
+        v = state[..., 3] if player == "defender" else state[..., 1]
+        bound = self._car.torque_bound(v.detach())
         zero = torch.zeros_like(bound)
-        return (torch.stack((-bound, zero), -1),
-                torch.stack((bound, zero + self.params["brake_max"]), -1))
+        return torch.stack((-bound, zero), -1), torch.stack((bound, zero + self._car.brake_max), -1)
 
     # --- dynamics -------------------------------------------------------------------------
 
@@ -236,21 +280,23 @@ class PlatoonEnergy(System):
     # --- baselines and scripted environments ----------------------------------------------
 
     def baselines(self) -> dict[str, Controller]:
-        """``pid_energy`` (energy-aware PID), ``pid`` and ``cth`` (the platoon's, mapped onto torques).
+        """``pid_energy`` (energy-aware PID), ``pid`` and ``cth`` (the platoon's, on torques).
 
-        Gains: docs/platoon-energy.md, "Baselines" (tuned on certified-viable train states).
+        All three run :class:`adversarial.pid.PID` on the gap (exact rate ``v_l - v_f``) for an
+        acceleration command, mapped onto torques (:class:`AccelerationToTorque`,
+        :class:`EnergyAwarePID`). Gains: docs/platoon-energy.md, "Baselines" (a grid search on
+        certified-viable train states).
         """
-        car, dt = self.car, self.dt
         return {
-            "pid_energy": EnergyAwarePID(car, dt, kp=1.0, ki=0.05, kd=4.0, brake_on=3.5, brake_full=2.5),
-            "pid": AccelerationToTorque(PID(dt, kp=2.0, ki=0.05, kd=8.0, limit=math.inf), car, dt),
-            "cth": AccelerationToTorque(
-                ConstantTimeHeadway(dt, gap0=4.0, headway=0.1, kp=2.0, kd=8.0, limit=math.inf), car, dt),
+            "pid_energy": EnergyAwarePID(self, kp=2.0, ki=0.05, kd=12.0, brake_on=7.0, brake_full=6.0),
+            "pid": AccelerationToTorque(self, kp=4.0, ki=0.05, kd=12.0),
+            "cth": AccelerationToTorque(self, setpoint=5.0, setpoint_gain={"v_f": 0.1}, kp=2.0, kd=12.0),
         }
 
     def scripted_environments(self) -> dict[str, Environment]:
-        """Leaders that ignore the follower, in torques (see :class:`TorqueLeader`)."""
-        return {name: TorqueLeader(name, self.car, self.dt) for name in TorqueLeader.PROFILES}
+        """Leaders that ignore the follower, one per profile of :func:`leader_profiles`."""
+        return {name: Scripted(self, "attacker", profiles)
+                for name, profiles in leader_profiles(self.car).items()}
 
     # --- honest evaluation ----------------------------------------------------------------
 
@@ -305,28 +351,17 @@ class PlatoonEnergy(System):
 
     # --- presentation ---------------------------------------------------------------------
 
-    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
-        """The paper's Fig. 3 layout: gap with the ``[2, 10]`` m band, speeds, torques, power."""
-        axes = figure.subplots(4, 1, sharex=True)
-        ax_d, ax_v, ax_t, ax_p = axes
-        ax_d.axhspan(GAP_MIN, GAP_MAX, color="tab:green", alpha=0.12, label="allowed gap")
-        for i, (label, run) in enumerate(runs.items()):
-            c = f"C{i}"
-            ax_d.plot(time, run["d"], color=c, label=label)
-            ax_v.plot(time, run["v_f"], color=c, label=f"{label}: follower")
-            ax_v.plot(time, run["v_l"], color=c, linestyle="--", alpha=0.6, label=f"{label}: leader")
-            ax_t.plot(time, run["T_m"], color=c, label=f"{label}: motor")
-            ax_t.plot(time, -np.asarray(run["T_b"]) / 10.0, color=c, linestyle=":",
-                      label=f"{label}: -brake / 10")
-            ax_p.plot(time, np.asarray(run["p"]) / 1e3, color=c, label=label)
-        ax_d.set_ylabel("distance d [m]")
-        ax_v.set_ylabel("speed [m/s]")
-        ax_t.set_ylabel("torque [Nm]")
-        ax_p.set_ylabel("electric power [kW]")
-        ax_p.set_xlabel("time [s]")
-        for ax in axes:
-            ax.grid(alpha=0.3)
-            ax.legend(loc="best", fontsize="x-small")
+    def plot_trajectory(self, figure: Figure, time: Any, runs: Mapping[str, Mapping[str, Any]],
+                        spec: Any = None) -> None:
+        """The paper's Fig. 3 layout: gap (the spec's band shaded), speeds, the follower's torques
+        and electric power (:func:`adversarial.plotting.plot_runs`)."""
+        panels = [Panel(("d",), "distance d", "m"),
+                  Panel(("v_f", "v_l"), "speed", "m/s", legend=("follower", "leader")),
+                  Panel(("T_m",), "motor torque", "Nm", (-180.0, 180.0)),
+                  Panel(("T_b",), "brake torque", "Nm"),
+                  Panel(("p",), "electric power", "W")]
+        thresholds = [t for t in spec_thresholds(spec) if t.signal == "d"] if spec is not None else ()
+        plot_runs(figure, time, runs, panels, self, thresholds=thresholds)
 
     def plot_operating_points(self, figure: Figure, runs: Mapping[str, Mapping[str, Any]]) -> None:
         """The paper's Fig. 8: each run's follower operating points over the efficiency map.
@@ -395,66 +430,89 @@ def energy_summary(system: PlatoonEnergy, states: torch.Tensor) -> dict[str, np.
 # --- controllers ----------------------------------------------------------------------------
 
 
-class AccelerationToTorque(Controller):
-    """An acceleration controller of the two-car platoon, mapped onto torques.
+class _AccelerationView:
+    """The follower as a PID sees it: one acceleration output in the car's envelope [m/s^2]."""
 
-    The inner controller's acceleration command ``a`` becomes the target speed ``v_f + a dt``;
-    :meth:`ElectricCar.torques_for_speed` realises it, regenerating first and braking only for
-    what the motor cannot absorb (rolling and air resistance are compensated exactly, so the
-    inner controller needs no friction feed-forward).
+    def __init__(self, system: PlatoonEnergy) -> None:
+        car = system.car
+        self.name, self.dt, self.defender_obs = system.name, system.dt, system.defender_obs
+        self.space = ActionSpace(("a",), (float(car.full_brake(0.0)),), (float(car.top_acceleration(0.0)),),
+                                 ("m/s^2",))
+
+    def action_space(self, player: str) -> ActionSpace:
+        return self.space
+
+    def action_bounds(self, state: torch.Tensor, player: str) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.space.bounds(state)
+
+
+class AccelerationToTorque(Controller):
+    """A gap PID (or constant-time-headway PD) of the two-car platoon, mapped onto torques.
+
+    :class:`adversarial.pid.PID` on ``d`` (set point ``setpoint + setpoint_gain . obs``, rate
+    ``v_l - v_f``) commands an acceleration ``a``; the target speed ``v_f + a dt`` is realised by
+    :meth:`ElectricCar.torques_for_speed`: regeneration first, the friction brake only for what
+    the motor cannot absorb, rolling and air resistance compensated exactly (so no friction
+    feed-forward is needed).
+
+    Args:
+        system: the plugin (dt, observations, the car).
+        setpoint, setpoint_gain, kp, ki, kd, i_max: as :class:`adversarial.pid.PID`.
 
     Example:
-        >>> c = AccelerationToTorque(PID(0.05, kp=1.0, ki=0.0, kd=1.0), ElectricCar(), 0.05)
+        >>> c = AccelerationToTorque(PlatoonEnergy(), kp=1.0, ki=0.0, kd=1.0)
         >>> s = torch.tensor([[8.0, 20.0, 0.0, 20.0, 0, 0, 0, 0]], dtype=torch.float64)
         >>> [round(x, 3) for x in c.act(s, PlatoonEnergy().observe_defender(s), 0, c.reset(s))[0][0].tolist()]
         [55.74, 0.0]
     """
 
-    def __init__(self, inner: Controller, car: ElectricCar, dt: float) -> None:
-        self.inner, self.car, self.dt = inner, car, dt
+    def __init__(self, system: PlatoonEnergy, *, setpoint: float = 6.0,
+                 setpoint_gain: Mapping[str, float] | None = None, kp: float, ki: float = 0.0,
+                 kd: float = 0.0, i_max: float = 50.0) -> None:
+        self.car, self.dt = system.car, system.dt
+        self.pid = PID(_AccelerationView(system), measure="d", rate={"v_l": 1.0, "v_f": -1.0},
+                       setpoint=setpoint, setpoint_gain=setpoint_gain, kp=kp, ki=ki, kd=kd, i_max=i_max)
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        return self.inner.reset(state, generator)
+        return self.pid.reset(state, generator)
 
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
-        accel, memory = self.inner.act(state, obs, step, memory)
+    def _torques(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
+        accel, memory = self.pid.act(state, obs, step, memory)
         v_f = state[..., 3]
         torque, brake = self.car.torques_for_speed(v_f, v_f + accel[..., 0] * self.dt, self.dt)
+        return torque, brake, memory
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
+        torque, brake, memory = self._torques(state, obs, step, memory)
         return torch.stack((torque, brake), -1), memory
 
 
-class EnergyAwarePID(Controller):
+class EnergyAwarePID(AccelerationToTorque):
     """The reference's energy-aware PID: the motor tracks the gap, the brake only saves it.
 
-    The PID on ``d - 6`` (as :class:`plugins.platoon.PID`, with anti-windup) commands an
-    acceleration. The motor realises it as far as it can (torque and regeneration within
-    ``T_max``; rolling and air resistance compensated); the friction brake supplies the rest
-    (what :meth:`ElectricCar.torques_for_speed` would brake) only when the gap error is large and
-    closing, ramped in: ``T_b = ramp(d) * deficit`` while ``v_l < v_f``, with
-    ``ramp(d) = clip((brake_on - d) / (brake_on - brake_full), 0, 1)``.
+    The gap PID's acceleration (as :class:`AccelerationToTorque`) is realised by the motor as
+    far as it can (torque and regeneration within ``T_max``). The friction brake supplies the
+    rest only when the gap error is large and closing, ramped in: ``T_b = ramp(d) * deficit``
+    while ``v_l < v_f``, ``ramp(d) = clip((brake_on - d) / (brake_on - brake_full), 0, 1)``,
+    ``deficit`` the brake torque :meth:`ElectricCar.torques_for_speed` would apply.
 
     Example:
-        >>> c = EnergyAwarePID(ElectricCar(), 0.05, kp=1.0, ki=0.0, kd=2.0, brake_on=3.5, brake_full=2.5)
+        >>> c = EnergyAwarePID(PlatoonEnergy(), kp=1.0, kd=2.0, brake_on=3.5, brake_full=2.5)
         >>> s = torch.tensor([[3.0, 18.0, 0.0, 20.0, 0, 0, 0, 0]], dtype=torch.float64)
         >>> [round(x, 3) for x in c.act(s, PlatoonEnergy().observe_defender(s), 0, c.reset(s))[0][0].tolist()]
         [-149.786, 52.374]
     """
 
-    def __init__(self, car: ElectricCar, dt: float, kp: float, ki: float, kd: float,
-                 brake_on: float, brake_full: float, reference: float = 6.0, i_max: float = 50.0) -> None:
+    def __init__(self, system: PlatoonEnergy, *, kp: float, ki: float = 0.0, kd: float = 0.0,
+                 brake_on: float, brake_full: float, setpoint: float = 6.0, i_max: float = 50.0) -> None:
         if not brake_on > brake_full:
             raise ValueError(f"EnergyAwarePID: brake_on ({brake_on}) must exceed brake_full ({brake_full})")
-        self.car, self.dt = car, dt
-        self.pid = PID(dt, kp=kp, ki=ki, kd=kd, reference=reference, i_max=i_max, limit=math.inf)
+        super().__init__(system, setpoint=setpoint, kp=kp, ki=ki, kd=kd, i_max=i_max)
         self.brake_on, self.brake_full = brake_on, brake_full
 
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        return self.pid.reset(state, generator)
-
     def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
-        accel, memory = self.pid.act(state, obs, step, memory)
+        torque, deficit, memory = self._torques(state, obs, step, memory)
         v_l, v_f, d = obs.unbind(-1)
-        torque, deficit = self.car.torques_for_speed(v_f, v_f + accel[..., 0] * self.dt, self.dt)
         ramp = ((self.brake_on - d) / (self.brake_on - self.brake_full)).clamp(0.0, 1.0)
         brake = torch.where(v_l < v_f, ramp * deficit, torch.zeros_like(ramp))
         return torch.stack((torque, brake), -1), memory
@@ -501,74 +559,50 @@ class TorqueLagFollower(Controller):
 # --- scripted leaders -----------------------------------------------------------------------
 
 
-def _urban_acceleration(t: np.ndarray) -> np.ndarray:
-    """Stop-and-go cycle [m/s^2], period 12 s: -3.5 for 6 s (from up to 20 m/s: stops, then
-    stands braked), +2.5 for 4 s, cruise 2 s."""
-    phase = np.mod(t + 1e-9, 12.0)
-    return np.select([phase < 6.0, phase < 10.0], [-3.5, 2.5], 0.0)
+def leader_profiles(car: ElectricCar) -> dict[str, dict[str, Profile]]:
+    """The scripted leaders' torques (:mod:`adversarial.profiles`), by name: ``{"T_m": .., "T_b": ..}``.
 
+    Levels ``"high"``/``"low"`` follow the speed-dependent box (full motor torque is
+    ``T_max(omega)``); numbers are torques [Nm]. ``cruise`` is the motor torque that holds
+    18.5 m/s (the middle of the initial speeds) against rolling and air resistance, and an
+    acceleration ``a`` [m/s^2] is the torque ``a m R_e / r_g`` on top of it.
 
-class TorqueLeader(Environment):
-    """A leader that ignores the follower, commanding torques: one of :attr:`PROFILES`.
-
-    ================ =============================================================================
-    profile          leader command
-    ================ =============================================================================
-    ``constant``     the torque that keeps its speed (compensates rolling and air resistance)
-    ``pulse``        period 4 s: cruise 1 s, +3 m/s^2 for 1 s, -5 m/s^2 for 1 s, cruise 1 s
-    ``random``       smooth random acceleration, sum of 3 sinusoids (amplitudes U(1, 3) m/s^2,
-                     0.05-0.5 Hz, random phase, drawn per rollout at reset)
-    ``full_throttle`` full motor torque ``T_max(omega)`` (speed dependent), no brake
-    ``full_brake``   full regeneration ``-T_max(omega)`` and full brake 2000 Nm
-    ``bang_bang``    full throttle for 1 s, full brake for 1 s, repeating
-    ``stop_and_go``  urban cycle, period 12 s: -3.5 m/s^2 for 6 s (stops, then stands),
-                     +2.5 m/s^2 for 4 s, cruise 2 s
-    ================ =============================================================================
-
-    Accelerations are realised by :meth:`ElectricCar.torques_for_speed` (regeneration first),
-    clamped into the box.
+    ================= ==========================================================================
+    profile           leader torques
+    ================= ==========================================================================
+    ``constant``      ``cruise`` (keeps about 18.5 m/s), no brake
+    ``pulse``         period 4 s: cruise 1 s, +3 m/s^2 for 1 s, -5 m/s^2 (regeneration) for 1 s,
+                      cruise 1 s (the platoon's pulse)
+    ``random``        ``cruise`` plus 3 sinusoids, amplitudes 1-3 m/s^2, 0.05-0.5 Hz, random
+                      phase (drawn per rollout), motor only
+    ``full_throttle`` ``T_max(omega)``, no brake
+    ``full_brake``    ``-T_max(omega)`` and 2000 Nm of brake
+    ``bang_bang``     full throttle 1 s, full brake 1 s, repeating
+    ``stop_and_go``   urban cycle, period 12 s: -3.5 m/s^2 by regeneration for 6 s (stops from
+                      up to 21 m/s, then stands), +2.5 m/s^2 for 4 s, cruise 2 s
+    ================= ==========================================================================
 
     Example:
-        >>> env = TorqueLeader("full_throttle", ElectricCar(), 0.05)
-        >>> s = torch.tensor([[5.0, 20.0, 0.0, 20.0, 0, 0, 0, 0]], dtype=torch.float64)
-        >>> [round(x, 4) for x in env.act(s, s[:, :3], 0, env.reset(s))[0][0].tolist()]
-        [149.7856, 0.0]
+        >>> p = leader_profiles(ElectricCar())["pulse"]["T_m"]
+        >>> [round(x, 2) for x in p.sequence(80, 0.05, -180.0, 180.0)[[0, 30, 50, 70]].tolist()]
+        [6.89, 78.89, -113.11, 6.89]
     """
+    per_accel = car.mass * car.wheel / car.gear  # Nm per m/s^2
+    cruise = float(car.resistance(18.5)) * per_accel
+    none = constant(0.0)
+    return {
+        "constant": {"T_m": constant(cruise), "T_b": none},
+        "pulse": {"T_m": schedule([(1.0, cruise), (1.0, cruise + 3 * per_accel),
+                                   (1.0, cruise - 5 * per_accel), (1.0, cruise)]), "T_b": none},
+        "random": {"T_m": smooth_random(3, amplitude=(per_accel, 3 * per_accel), frequency=(0.05, 0.5),
+                                        offset=cruise), "T_b": none},
+        "full_throttle": {"T_m": full_high(), "T_b": none},
+        "full_brake": {"T_m": full_low(), "T_b": full_high()},
+        "bang_bang": {"T_m": bang_bang(1.0), "T_b": bang_bang(1.0, first="low")},
+        "stop_and_go": {"T_m": schedule([(6.0, cruise - 3.5 * per_accel), (4.0, cruise + 2.5 * per_accel),
+                                         (2.0, cruise)]), "T_b": none},
+    }
 
-    PROFILES = ("constant", "pulse", "random", "full_throttle", "full_brake", "bang_bang", "stop_and_go")
 
-    def __init__(self, profile: str, car: ElectricCar, dt: float) -> None:
-        if profile not in self.PROFILES:
-            raise ValueError(f"TorqueLeader: unknown profile {profile!r}; known: {', '.join(self.PROFILES)}")
-        self.profile, self.car, self.dt = profile, car, dt
-
-    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        if self.profile != "random":
-            return None
-        gen = generator if generator is not None else torch.Generator().manual_seed(0)
-        draw = torch.rand(state.shape[0], 3, 3, generator=gen, dtype=torch.float64, device=gen.device)
-        like = dict(dtype=state.dtype, device=state.device)
-        return ((1.0 + 2.0 * draw[..., 0]).to(**like), (0.05 + 0.45 * draw[..., 1]).to(**like),
-                (2 * math.pi * draw[..., 2]).to(**like))
-
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any):
-        v = state[..., 1]
-        t = step * self.dt
-        bound = self.car.torque_bound(v)
-        full = self.car.brake_max + torch.zeros_like(v)
-        if self.profile == "full_throttle" or (self.profile == "bang_bang" and math.floor(t + 1e-9) % 2 == 0):
-            return torch.stack((bound, torch.zeros_like(v)), -1), memory
-        if self.profile in ("full_brake", "bang_bang"):
-            return torch.stack((-bound, full), -1), memory
-        if self.profile == "random":
-            amplitude, frequency, phase = memory
-            accel = (amplitude * torch.sin(2 * math.pi * frequency * t + phase)).sum(-1)
-        elif self.profile == "pulse":
-            phase_ = math.floor(t + 1e-9) % 4
-            accel = torch.full_like(v, {1: 3.0, 2: -5.0}.get(phase_, 0.0))
-        elif self.profile == "stop_and_go":
-            accel = torch.full_like(v, float(_urban_acceleration(np.asarray(t))))
-        else:  # constant
-            accel = torch.zeros_like(v)
-        torque, brake = self.car.torques_for_speed(v, v + accel * self.dt, self.dt)
-        return torch.stack((torque, brake), -1), memory
+#: Names of the scripted leaders, in report order.
+LEADERS = tuple(leader_profiles(ElectricCar()))

@@ -10,7 +10,8 @@ from adversarial.rollout import rollout
 from adversarial.system import LOST, VIABLE, Environment
 from plugins._powertrain import Powertrain, electric_power, load_table
 from plugins._vehicle import ElectricCar, run_open_loop
-from plugins.platoon_energy import SPEC_PATH, PlatoonEnergy, TorqueLeader, energy_summary
+from adversarial.errors import ConfigError
+from plugins.platoon_energy import LEADERS, SPEC_PATH, PlatoonEnergy, energy_summary
 
 F64 = torch.float64
 
@@ -142,6 +143,15 @@ def test_state_bounds_under_random_commands(system: PlatoonEnergy) -> None:
         assert bound.min() >= 84.46 - 1e-9
 
 
+def test_top_speed_charges_only_the_torque_that_holds_it(system: PlatoonEnergy) -> None:
+    car = system.car
+    v = torch.full((1,), car.v_max, dtype=F64)
+    _, v2, tm, _ = car.advance(torch.zeros(1, dtype=F64), v, t64(180.0), t64(0.0), 0.05)
+    assert v2.item() == car.v_max
+    hold = float(car.resistance(car.v_max)) * car.mass * car.wheel / car.gear
+    assert tm.item() == pytest.approx(hold)  # not T_max(1140) = 84.46 Nm
+
+
 def test_energy_balance_is_exact(system: PlatoonEnergy) -> None:
     # Motor work - brake work - resistance work = change of kinetic energy, step by step.
     car = system.car
@@ -205,22 +215,25 @@ def test_default_spec(system: PlatoonEnergy) -> None:
 
 
 def test_bad_arguments_are_reported() -> None:
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ConfigError, match="mu"):
         PlatoonEnergy(params={"mu": 0.1})
-    with pytest.raises(ValueError, match="monotone"):
+    with pytest.raises(ConfigError, match="mass"):
+        PlatoonEnergy(params={"mass": -1.0})
+    with pytest.raises(ConfigError, match="monotone"):
         PlatoonEnergy(dt=5.0)
-    with pytest.raises(ValueError, match="profile"):
-        TorqueLeader("zigzag", ElectricCar(), 0.05)
+    assert PlatoonEnergy(params={"mass": "1000"}).car.mass == 1000.0
 
 
 def test_scripted_leaders(system: PlatoonEnergy) -> None:
     s = system.sample_initial(20, torch.Generator().manual_seed(5), "test", F64)
     ctrl = system.baselines()["pid_energy"]
     envs = system.scripted_environments()
+    assert tuple(envs) == LEADERS
     run = rollout(system, ctrl, envs["stop_and_go"], s, 200)
     assert run.states[:, 120, 1].max() == 0.0 and (run.states[:, -1, 1] > 9).all()  # stops, restarts
-    run = rollout(system, ctrl, envs["constant"], s, 100)
-    torch.testing.assert_close(run.states[:, -1, 1], s[:, 1])
+    run = rollout(system, ctrl, envs["constant"], s, 100)  # holds 18.5 m/s, drifts towards it
+    assert ((run.states[:, -1, 1] - 18.5).abs() <= (s[:, 1] - 18.5).abs() + 1e-9).all()
+    assert ((run.states[:, -1, 1] - s[:, 1]).abs() < 0.2).all()
     run = rollout(system, ctrl, envs["full_throttle"], s, 200)
     torch.testing.assert_close(run.u_e[..., 0], system.car.torque_bound(run.states[:, :-1, 1]))
 
