@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from adversarial.errors import ConfigError
 from adversarial.rollout import rollout
 from adversarial.system import LOST, VIABLE, Environment
 from plugins._powertrain import Powertrain, electric_power, load_table
 from plugins._vehicle import ElectricCar, run_open_loop
-from adversarial.errors import ConfigError
 from plugins.platoon_energy import LEADERS, SPEC_PATH, PlatoonEnergy, energy_summary
 
 F64 = torch.float64
