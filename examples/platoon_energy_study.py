@@ -29,7 +29,7 @@ from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
 from adversarial.policies import DefenderController
 from adversarial.rollout import rollout
 from adversarial.system import VIABLE
-from plugins.platoon_energy import energy_summary
+from stl_adversarial_plugins.platoon_energy import energy_summary
 
 
 def _summary(system, states: np.ndarray, mask: np.ndarray) -> dict:

@@ -1,10 +1,10 @@
 """Two-car platoon with electric powertrains (paper, Sec. 4.2): safety and energy.
 
-Both cars are :class:`plugins._vehicle.ElectricCar`: each player commands a motor torque
+Both cars are :class:`stl_adversarial_plugins._vehicle.ElectricCar`: each player commands a motor torque
 ``T_m`` within the speed-dependent limit ``[-T_max(omega_m), T_max(omega_m)]`` and a friction-brake
 torque ``T_b`` in ``[0, 2000]`` Nm. The follower (the defender) must keep ``2 <= d <= 10`` m behind
 the leader (the attacker) and spend little electric energy (``specs/platoon-energy.stl``).
-Powertrain tables: :mod:`plugins._powertrain`. Documentation, with the certification proof and
+Powertrain tables: :mod:`stl_adversarial_plugins._powertrain`. Documentation, with the certification proof and
 the choice of ``e_max``: ``docs/platoon-energy.md``.
 
 State ``[B, 8]`` (the follower's torques, power and energy are state so that STL sees them):
@@ -43,7 +43,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -73,6 +72,7 @@ from adversarial.system import (
     System,
 )
 
+from . import spec_file
 from ._vehicle import ElectricCar, lag_follower_gap_range, run_open_loop
 from .platoon import GAP_MAX, GAP_MIN
 
@@ -84,8 +84,8 @@ __all__ = [
     "TorqueLagFollower", "energy_summary", "leader_profiles",
 ]
 
-#: The spec shipped with the plugin (found from the source tree, so editable installs work).
-SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "platoon-energy.stl"
+#: The spec shipped with the plugin (package data; the source tree's file in an editable install).
+SPEC_PATH = spec_file("platoon-energy.stl")
 
 _CERT_TOL = 1e-6
 # Open-loop pedal prefixes tried before lag matching (docs/platoon-energy.md, "Viable states").
@@ -114,7 +114,7 @@ class PlatoonEnergyParams:
     brake_max: float = field(default=2000.0, metadata={"doc": "largest friction-brake torque", "unit": "Nm"})
     clamp_leak: float = field(default=1.0, metadata={
         "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
-               "see plugins._vehicle.leaky_clamp)"})
+               "see stl_adversarial_plugins._vehicle.leaky_clamp)"})
 
     def __post_init__(self) -> None:
         for key in ("mass", "gear", "wheel", "brake_max", "g"):

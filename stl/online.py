@@ -27,6 +27,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
@@ -35,14 +36,15 @@ from typing import Any
 import numpy as np
 
 from stl import syntax as S
+from stl._functions import apply_scalar
+from stl._names import check_signals
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError, TraceError
-from stl.spec import check_signals
 
-__all__ = ["Chunk", "Monitor"]
+__all__ = ["Chunk", "Monitor", "Prepared"]
 
 _INF = math.inf
-_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
+_TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since, S.Prev, S.Next)
 _FUTURE = (S.Always, S.Eventually, S.Until)
 
 
@@ -88,6 +90,18 @@ class Chunk:
         return f"Chunk({self.pairs()!r})"
 
 
+class Prepared:
+    """A block checked by :meth:`Monitor.prepare`, to be fed with :meth:`Monitor.commit`."""
+
+    __slots__ = ("count", "monitor", "times", "values")
+
+    def __init__(self, monitor: Monitor, count: int, times: list[float], values: list[Any]) -> None:
+        self.monitor = monitor
+        self.count = count
+        self.times = times
+        self.values = values
+
+
 class Monitor:
     """An online monitor of one formula.
 
@@ -111,7 +125,8 @@ class Monitor:
     def __init__(self, formula: S.Formula, *, dt: float | None = None) -> None:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
-        _refuse_unbounded(formula)
+        core = _expand(formula)
+        _refuse_unbounded(core)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
@@ -122,7 +137,7 @@ class Monitor:
         self._clock = _Clock()
         self._leaves: list[_Leaf] = []
         self._nodes: list[_Node] = []  # stateful nodes, children before parents
-        self._root = self._build(formula)
+        self._root = self._build(core)
         self._emitted = 0
         self._finished = False
 
@@ -143,6 +158,8 @@ class Monitor:
             built = _Until(clock, self._build(node.left), self._build(node.right), node.interval)
         elif isinstance(node, S.Since):
             built = _Since(clock, self._build(node.left), self._build(node.right), node.interval)
+        elif isinstance(node, (S.Prev, S.Next)):
+            built = _Step(clock, self._build(node.arg), 1 if isinstance(node, S.Next) else -1)
         elif isinstance(node, S.Not):
             built = _Pointwise(_neg1, self._build(node.arg))
         elif isinstance(node, (S.And, S.Or, S.Implies, S.Iff)):
@@ -173,17 +190,33 @@ class Monitor:
                 boundary already decided (see ``docs/online.md``); or the stream is finished.
                 A block refused for bad input changes nothing: the stream can go on.
         """
+        return self.commit(self.prepare(time, signals))
+
+    def prepare(self, time: Any, signals: Mapping[str, Any]) -> Prepared:
+        """The checks and pointwise work of :meth:`update`, without changing the monitor.
+
+        ``update(time, signals)`` is ``commit(prepare(time, signals))``; a caller that feeds the
+        same rows to several monitors prepares all of them first, so that a row refused by one
+        (a NaN robustness) is refused by all. Raises as :meth:`update`.
+        """
         if self._finished:
             raise TraceError("the monitor is finished: build a new Monitor for a new stream")
         times, columns = self._read(time, signals)
         n = len(times)
-        if not n:
+        # One sample is a column of floats, which the column functions treat as constants.
+        values = [leaf.column(columns, n) for leaf in self._leaves] if n else []
+        return Prepared(self, self._clock.count, times, values)
+
+    def commit(self, prepared: Prepared) -> Chunk:
+        """Feed a block checked by :meth:`prepare` (on this monitor, with nothing fed since)."""
+        if prepared.monitor is not self or prepared.count != self._clock.count or self._finished:
+            raise STLError("commit() takes the result of this monitor's last prepare()")
+        times = prepared.times
+        if not times:
             return Chunk([], [])
-        # Everything that can reject the block runs before any state changes. One sample is a
-        # column of floats, which the column functions treat as constants: no lists at all.
-        values = [leaf.column(columns, n) for leaf in self._leaves]
+        n = len(times)
         self._clock.append(times)
-        for leaf, out in zip(self._leaves, values):
+        for leaf, out in zip(self._leaves, prepared.values):
             leaf.feed(out, n)
         return self._advance(False)
 
@@ -263,6 +296,20 @@ class Monitor:
                 raise TraceError(f"signal {name!r} has {len(col)} samples but time has {n}")
             columns[name] = col[0] if n == 1 else col
         return times, columns
+
+
+def _expand(node: S.Node) -> S.Node:
+    """``node`` with every derived operator (``xor rise fall``) replaced by its definition."""
+    if isinstance(node, S.Derived):
+        return _expand(node.expand())
+    changes = {}
+    for f in dataclasses.fields(node):
+        value = getattr(node, f.name)
+        if isinstance(value, S.Formula):
+            new = _expand(value)
+            if new is not value:
+                changes[f.name] = new
+    return dataclasses.replace(node, **changes) if changes else node
 
 
 def _refuse_unbounded(formula: S.Formula) -> None:
@@ -463,6 +510,12 @@ def _expr_column(e: S.Expr) -> Column:
         return _lift1(abs, _expr_column(e.arg))
     if isinstance(e, S.BinOp):
         return _lift(_ARITH[e.op], _expr_column(e.left), _expr_column(e.right))
+    if isinstance(e, S.Func):
+        name = e.name
+        return _lift1(lambda a: apply_scalar(name, a), _expr_column(e.arg))
+    if isinstance(e, S.Func2):
+        name = e.name
+        return _lift(lambda a, b: apply_scalar(name, a, b), _expr_column(e.left), _expr_column(e.right))
     raise STLError(f"online monitoring cannot evaluate {type(e).__name__}")
 
 
@@ -503,6 +556,8 @@ def _formula_column(f: S.Formula) -> Column:
         return _lift1(_neg1, _formula_column(f.arg))
     if isinstance(f, (S.And, S.Or, S.Implies, S.Iff)):
         return _lift(_BOOL2[type(f)], _formula_column(f.left), _formula_column(f.right))
+    if isinstance(f, S.Derived):
+        return _formula_column(f.expand())
     raise STLError(f"online monitoring cannot evaluate {type(f).__name__}")
 
 
@@ -573,6 +628,31 @@ class _Pointwise(_Node):
             a.drop(stop)
 
 
+class _Step(_Node):
+    """``prev`` (``offset = -1``) / ``next`` (``+1``): the child one sample before / after,
+    ``+inf`` where there is none (the first sample / the last one, known at the end)."""
+
+    def __init__(self, clock: _Clock, child: _Node, offset: int) -> None:
+        super().__init__()
+        self.clock = clock
+        self.child = child
+        self.offset = offset
+
+    def advance(self, final: bool) -> None:
+        child, out, off = self.child, self.buf, self.offset
+        i, n = self.count, self.clock.count
+        while i < n:
+            j = i + off
+            if 0 <= j < child.count:
+                out.append(child.buf[j - child.base])
+            elif j < 0 or (final and j >= n):
+                out.append(_INF)
+            else:
+                break
+            i += 1
+        child.drop(max(i + off, 0))
+
+
 class _Bounds:
     """Window ``lo .. hi`` of each sample, from the time stamps, as in ``docs/semantics.md``.
 
@@ -590,10 +670,13 @@ class _Bounds:
         self.hi = -1
         self.pending = -1  # a future window still open at the end of the stream so far
         self.plo = self.phi = 0
+        self.wait_until = -_INF
 
     def of(self, i: int, final: bool) -> bool:
         """Set ``lo``/``hi`` to the window of sample ``i``; False if later samples could change it."""
         clock = self.clock
+        if i == self.pending and not final and clock.last <= self.wait_until:
+            return False
         t, base, n, eps = clock.t, clock.base, clock.count, clock.eps
         ti = t[i - base]
         if self.past:
@@ -635,6 +718,7 @@ class _Bounds:
             hi += 1
         if hi + 1 >= n and not final:
             self.pending, self.plo, self.phi = i, lo, hi
+            self.wait_until = top  # eps only grows: no sample at or before this closes it
             return False
         if lo > i:
             clock.note_gap(t[lo - 1 - base], low)

@@ -18,13 +18,12 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import math
 from collections.abc import Mapping
 from typing import Any
 
-from lark import Lark, Token, Transformer, Tree, v_args
+from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
 from lark.exceptions import (
     LarkError,
     UnexpectedCharacters,
@@ -35,15 +34,12 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from stl import syntax as S
+from stl._functions import apply_scalar
+from stl._names import KEYWORDS, check_name, did_you_mean
+from stl._output import exact as _num
 from stl.errors import STLError, STLSyntaxError, UnknownNameError
 
 __all__ = ["KEYWORDS", "parse", "parse_expr"]
-
-#: Reserved words: none of them can be a signal, parameter, definition or requirement name.
-KEYWORDS: frozenset[str] = frozenset(
-    "G F U H O S always eventually until historically once since not and or implies iff "
-    "true false inf abs param require weight".split()
-)
 
 # What a terminal "is", for messages; string terminals are shown as their text instead.
 _REGEX_NAMES = {
@@ -59,7 +55,7 @@ _OPERAND_START = {"NUMBER", "NAME", "INF", "ADD_OP", "LPAR", "ABS", "TRUE", "FAL
 # Tokens that can only start a formula (prefix operators).
 _PREFIX = {"!", "not", "G", "always", "F", "eventually", "H", "historically", "O", "once"}
 # Infix operators (after a complete operand).
-_INFIX = {"<->", "iff", "->", "implies", "|", "or", "&", "and", "U", "until", "S", "since"}
+_INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since"}
 _INFIX_TERMINALS = {"CMP_OP", "ADD_OP", "MUL_OP"}
 
 
@@ -142,6 +138,10 @@ def _param_values(params: Mapping[str, Any] | None, source: str) -> dict[str, fl
     out: dict[str, float] = {}
     for name, value in (params or {}).items():
         try:
+            check_name(str(name), "parameter")
+        except STLError as err:
+            raise STLError(err.message, source=source) from None
+        try:
             number = float(value)
         except (TypeError, ValueError):
             raise STLError(f"parameter '{name}' must be a number, got {value!r}", source=source) from None
@@ -187,6 +187,18 @@ def _build(
         if isinstance(err.orig_exc, STLError):
             raise err.orig_exc from None
         raise
+    if isinstance(node, S.Node):
+        depth = node.nesting
+        if depth > S.MAX_NESTING:
+            span = node.span
+            raise STLSyntaxError(
+                f"formula nested too deeply: {depth} levels, at most {S.MAX_NESTING} "
+                "(flat chains such as 'a & b & c' do not count)",
+                source=source,
+                line=span.line if span else None,
+                column=span.column if span else None,
+                text=text,
+            )
     if expect == "formula":
         return builder.formula(node, role)
     if expect == "expression":
@@ -223,7 +235,7 @@ def _snippet(text: str, span: S.Span | None, fallback: S.Node) -> str:
 
 
 @v_args(meta=True)
-class _Builder(Transformer):
+class _Builder(Transformer_NonRecursive):
     """Lark tree -> :mod:`stl.syntax` nodes, one method per aliased rule."""
 
     def __init__(self, env: Mapping[str, S.Node], text: str, source: str) -> None:
@@ -344,6 +356,37 @@ class _Builder(Transformer):
     def iff(self, meta, children):
         return self._logic(S.Iff, "<->", meta, children)
 
+    def xor(self, meta, children):
+        return self._logic(S.Xor, "xor", meta, children)
+
+    # -- calls: functions of expressions, prev/next/rise/fall of formulas -------------------
+
+    _STEPS = {"prev": S.Prev, "next": S.Next, "rise": S.Rise, "fall": S.Fall}
+
+    def call(self, meta, children):
+        name_tok, *args = children
+        name, span = str(name_tok), _span(meta)
+        step = self._STEPS.get(name)
+        arity = 1 if step is not None else S.FUNCTIONS.get(name)
+        if arity is None:
+            known = tuple(sorted([*S.FUNCTIONS, *self._STEPS]))
+            raise self._error(
+                f"unknown function '{name}'" + (did_you_mean(name, known) or
+                                                 f" (known: {', '.join(known)})"),
+                _token_span(name_tok), UnknownNameError, name=name, known=known,
+            )
+        if len(args) != arity:
+            raise self._error(
+                f"'{name}' takes {arity} argument{'s' if arity > 1 else ''}, got {len(args)}", span
+            )
+        if step is not None:
+            return step(self.formula(args[0], f"as the argument of '{name}'"), span=span)
+        role = f"as an argument of '{name}'"
+        exprs = [self.expr(a, role) for a in args]
+        if arity == 1:
+            return S.Func(name, exprs[0], span=span)
+        return S.Func2(name, exprs[0], exprs[1], span=span)
+
     def _unary(self, cls, meta, children):
         interval, arg = children
         arg = self.formula(arg, f"as the operand of '{cls.keyword}'")
@@ -390,47 +433,41 @@ class _Builder(Transformer):
         return S.Interval(lo, hi)
 
     def constant(self, node: S.Expr, what: str) -> float:
-        """Value of an expression made of numbers and parameters only."""
-        if isinstance(node, S.Const):
-            return node.value
-        if isinstance(node, S.Neg):
-            return -self.constant(node.arg, what)
-        if isinstance(node, S.Abs):
-            return abs(self.constant(node.arg, what))
-        if isinstance(node, S.BinOp):
-            left, right = self.constant(node.left, what), self.constant(node.right, what)
-            if node.op == "/" and right == 0:
-                raise self._error(f"division by zero in {what}", node.span)
-            value = {"+": left + right, "-": left - right, "*": left * right}.get(node.op)
-            value = left / right if value is None else value
-            if math.isnan(value):
-                raise self._error(f"{what} is not a number (nan)", node.span)
-            return value
-        assert isinstance(node, S.Var)
-        known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
-        raise self._error(
-            f"{what} must be made of numbers and parameters, but '{node.name}' is not a parameter"
-            + _did_you_mean(node.name, known),
-            node.span,
-            UnknownNameError,
-            name=node.name,
-            known=known,
-        )
+        """Value of an expression made of numbers and parameters only (folded, no recursion)."""
 
+        def value(n: S.Node, kids: tuple[float, ...]) -> float:
+            if isinstance(n, S.Const):
+                return n.value
+            if isinstance(n, S.Neg):
+                return -kids[0]
+            if isinstance(n, S.Abs):
+                return abs(kids[0])
+            if isinstance(n, (S.Func, S.Func2)):
+                try:
+                    return apply_scalar(n.name, *kids)
+                except STLError as exc:
+                    raise self._error(f"{what}: {exc.message}", n.span) from None
+            if isinstance(n, S.BinOp):
+                left, right = kids
+                if n.op == "/" and right == 0:
+                    raise self._error(f"division by zero in {what}", n.span)
+                out = {"+": left + right, "-": left - right, "*": left * right}.get(n.op)
+                out = left / right if out is None else out
+                if math.isnan(out):
+                    raise self._error(f"{what} is not a number (nan)", n.span)
+                return out
+            assert isinstance(n, S.Var)
+            known = tuple(sorted(k for k, v in self.env.items() if isinstance(v, S.Const)))
+            raise self._error(
+                f"{what} must be made of numbers and parameters, but '{n.name}' is not a parameter"
+                + did_you_mean(n.name, known),
+                n.span,
+                UnknownNameError,
+                name=n.name,
+                known=known,
+            )
 
-def _num(value: float) -> str:
-    """A bound as the user would write it: ``2``, ``0.5``, ``inf``."""
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return str(int(value)) if value == int(value) and abs(value) < 1e16 else repr(value)
-
-
-def _did_you_mean(name: str, known: tuple[str, ...]) -> str:
-    """`` (did you mean 'x'?)`` for the known names close to ``name``, else ``''``."""
-    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
-    if close:
-        return " (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)"
-    return ""
+        return node.fold(value)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -468,6 +505,10 @@ def _expected_phrase(expected: set[str]) -> tuple[str, tuple[str, ...]]:
         rest -= _OPERAND_START | {n for n, v in values.items() if v in _PREFIX}
     operators = {n for n in rest if values[n] in _INFIX or n in _INFIX_TERMINALS}
     rest -= operators
+    if operators:
+        # After a complete operand '(' could only open a call ("x(" if x were a function):
+        # listing it would only confuse.
+        rest.discard("LPAR")
     listed = [_display(n) for n in sorted(rest, key=lambda n: (n == "$END", n == "NAME", _display(n)))]
     parts += listed
     if operators:
