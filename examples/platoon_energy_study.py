@@ -2,11 +2,12 @@
 
 Usage::
 
-    python examples/platoon_energy_study.py RUN_DIR [--out DIR]
+    python examples/platoon_energy_study.py RUN_DIR [--out DIR] [--attacker]
 
-Re-evaluates the run exactly as ``adveval`` does (the same test states, certification and
-adapted attackers), then adds, per controller and environment, on the test states certified
-VIABLE: the distance requirement's satisfied fraction, the follower's energy per distance
+On the run's test states (the evaluation's: ``n_test`` states of seed ``test_seed``, the same
+certification and noise seed), per controller and scripted leader, and with ``--attacker`` also
+against the attacker adapted to each controller exactly as ``adveval`` does (slow: it re-runs the
+whole evaluation), on the test states certified VIABLE: the distance requirement's satisfied fraction, the follower's energy per distance
 (kWh/100 km, net of regeneration, summed over the states then divided by the distance summed),
 the energy recovered by regeneration (kJ per rollout, mean), and the share of the braking energy
 the friction brake dissipated (summed over the states). Writes ``energy.md``, ``energy.json``,
@@ -28,7 +29,7 @@ from adversarial.cli import _open_run
 from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
 from adversarial.policies import DefenderController
 from adversarial.rollout import rollout
-from adversarial.system import VIABLE
+from adversarial.system import LOST, VIABLE
 from stl_adversarial_plugins.platoon_energy import energy_summary
 
 
@@ -50,6 +51,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--attacker", action="store_true", help="also the adapted attacker (slow)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     out = args.out or args.run_dir / "energy"
@@ -57,9 +59,12 @@ def main() -> None:
 
     trainer, _ = _open_run(args.run_dir)
     system, cfg = trainer.system, trainer.config
-    ev = evaluate(system, trainer.spec, trainer.defender, trainer.attacker, cfg)
-    viable = ev.codes == VIABLE
-    initial = ev.initial.to(torch.float64)
+    ev = evaluate(system, trainer.spec, trainer.defender, trainer.attacker, cfg) if args.attacker else None
+    initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test",
+                                    torch.float64)
+    codes = system.certify(initial, cfg.H_test).numpy()
+    viable = codes == VIABLE
+    certification = {k: int((codes == c).sum()) for k, c in (("viable", VIABLE), ("lost", LOST))}
     controllers = {DEFENDER: DefenderController(trainer.defender.to(torch.float64))}
     controllers.update(system.baselines())
     envs = system.scripted_environments()
@@ -67,9 +72,10 @@ def main() -> None:
     runs: dict[tuple[str, str], np.ndarray] = {}
     for cname, ctrl in controllers.items():
         table[cname] = {}
-        states = ev.pairs[cname, ATTACKER].rollout.states.numpy()
-        runs[cname, ATTACKER] = states
-        table[cname][ATTACKER] = _summary(system, states, viable)
+        if ev is not None:
+            states = ev.pairs[cname, ATTACKER].rollout.states.numpy()
+            runs[cname, ATTACKER] = states
+            table[cname][ATTACKER] = _summary(system, states, viable)
         for ename, env in envs.items():
             gen = torch.Generator().manual_seed(cfg.test_seed + 1)  # the evaluation's noise seed
             with torch.no_grad():
@@ -77,11 +83,12 @@ def main() -> None:
             runs[cname, ename] = states
             table[cname][ename] = _summary(system, states, viable)
 
-    record = {"certification": ev.certification, "falsification": ev.falsification, "energy": table,
-              "rows": [r for r in ev.rows if r["test_set"] == "viable"]}
+    record = {"certification": certification, "energy": table}
+    if ev is not None:
+        record.update(falsification=ev.falsification, rows=[r for r in ev.rows if r["test_set"] == "viable"])
     (out / "energy.json").write_text(json.dumps(record, indent=1))
-    names = [ATTACKER, *envs]
-    lines = [f"certification: {ev.certification}", "",
+    names = ([ATTACKER] if ev is not None else []) + list(envs)
+    lines = [f"certification: {certification}", "",
              "satisfied fraction of `distance` / kWh per 100 km / regenerated kJ / friction-brake share "
              f"of braking energy, on the {int(viable.sum())} viable test states", "",
              "| controller | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
@@ -89,9 +96,10 @@ def main() -> None:
         cells = [f"{r['satisfied']:.3f} / {r['kwh_per_100km']:.1f} / {r['regenerated_kj']:.0f} / "
                  f"{r['brake_share']:.2f}" for r in (row[n] for n in names)]
         lines.append(f"| {cname} | " + " | ".join(cells) + " |")
-    lines += ["", "falsified fraction of the lost states:", ""]
-    lines += [f"- {f['controller']} vs {f['environment']}: {f['falsified_fraction']:.3f}"
-              for f in ev.falsification]
+    if ev is not None:
+        lines += ["", "falsified fraction of the lost states:", ""]
+        lines += [f"- {f['controller']} vs {f['environment']}: {f['falsified_fraction']:.3f}"
+                  for f in ev.falsification]
     (out / "energy.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
@@ -108,7 +116,7 @@ def main() -> None:
         s = torch.as_tensor(runs[cname, "pulse"][i : i + 1])
         sig = {k: v[0].numpy() for k, v in system.signal_values(s).items()}
         sel[cname] = sig
-    system.plot_trajectory(fig, ev.time, sel, spec=trainer.spec)
+    system.plot_trajectory(fig, np.arange(cfg.H_test + 1) * system.dt, sel, spec=trainer.spec)
     fig.suptitle(f"pulse leader, test state {i}: d0 {keys[i, 0]:.2f} m, v_l {keys[i, 1]:.2f}, "
                  f"v_f {keys[i, 2]:.2f} m/s")
     fig.savefig(out / "fig3.png", dpi=110)
