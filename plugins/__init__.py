@@ -19,6 +19,9 @@ name               class                                                     sys
 ``platoon-energy`` ``stl_adversarial_plugins.platoon_energy:PlatoonEnergy``  two electric cars
                                                                              commanding torques:
                                                                              distance and energy
+``cartpole``       ``stl_adversarial_plugins.cartpole:CartPole``             cart-pole: adversarial
+                                                                             friction and a moving
+                                                                             target
 ================== ========================================================= ======================
 """
 
