@@ -103,7 +103,9 @@ class PlatoonNParams(PlatoonParams):
 
     cars: int = field(default=4, metadata={
         "doc": f"number of cars including the leader, {MIN_CARS} to {MAX_CARS}", "unit": "1"})
-    gap_softness: float = field(default=1.0, metadata={
+    # 20 m: far above the gap differences that matter, so the gradient of d_min is close to the
+    # mean over the gaps (each follower learns from its own gap); docs/platoon-n.md, "Training".
+    gap_softness: float = field(default=20.0, metadata={
         "doc": "temperature of the softmin/softmax that spreads the gradient of d_min and d_max "
                "over the gaps (their values stay exact; 0: the gradient of the hard min/max)",
         "unit": "m"})
@@ -143,10 +145,11 @@ class PlatoonN(System):
     # every car constant the two-car platoon lets change.
     evaluation_params = ("cars", "gap_softness", *Platoon.evaluation_params)
     # The two-car recipe (docs/training.md): the same horizon curriculum, worst-case scripted
-    # leaders in the defender's objective and a diverse attacker population.
+    # leaders in the defender's objective and a diverse attacker population; twice the
+    # iterations (each follower's gradient is a share of the mean over the gaps, docs/platoon-n.md).
     default_hparams = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
-        "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
+        "iterations": 240, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
         "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
