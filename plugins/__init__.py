@@ -4,18 +4,25 @@ This folder is installed as the import package ``stl_adversarial_plugins`` (a ge
 name such as ``plugins`` may belong to any other distribution): import it under that name. Each
 module is what a third-party plugin would look like: one :class:`adversarial.system.System`
 subclass plus its baselines and scripted environments. Shared physics lives in private modules
-(``stl_adversarial_plugins._vehicle``: longitudinal car dynamics and follower reachability),
-imported relatively. The specs the plugins ship live in ``specs/`` at the repository root and are
-installed as the data package ``stl_adversarial_plugins.specs`` (see :func:`spec_file`).
+(``stl_adversarial_plugins._vehicle``: longitudinal car dynamics and follower reachability;
+``stl_adversarial_plugins._powertrain``: the electric motor's torque limit and efficiency map,
+package data in ``data/``), imported relatively. The specs the plugins ship live in ``specs/`` at
+the repository root and are installed as the data package ``stl_adversarial_plugins.specs`` (see
+:func:`spec_file`).
 
-============ ============================================== ====================================
-name         class                                          system
-============ ============================================== ====================================
-``platoon``  ``stl_adversarial_plugins.platoon:Platoon``    two cars: adversarial leader,
-                                                            defended follower
-``cartpole`` ``stl_adversarial_plugins.cartpole:CartPole``  cart-pole: adversarial friction and
-                                                            a moving target
-============ ============================================== ====================================
+================== ========================================================= ======================
+name               class                                                     system
+================== ========================================================= ======================
+``platoon``        ``stl_adversarial_plugins.platoon:Platoon``               two cars: adversarial
+                                                                             leader, defended
+                                                                             follower
+``platoon-energy`` ``stl_adversarial_plugins.platoon_energy:PlatoonEnergy``  two electric cars
+                                                                             commanding torques:
+                                                                             distance and energy
+``cartpole``       ``stl_adversarial_plugins.cartpole:CartPole``             cart-pole: adversarial
+                                                                             friction and a moving
+                                                                             target
+================== ========================================================= ======================
 """
 
 from __future__ import annotations

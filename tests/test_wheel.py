@@ -57,6 +57,9 @@ def test_the_wheel_works_from_a_fresh_venv(tmp_path: Path) -> None:
     tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith((".dist-info", ".data"))}
     assert tops == {"stl", "adversarial", "stl_adversarial_plugins"}  # never a bare "plugins"
     assert "stl_adversarial_plugins/specs/platoon.stl" in names
+    assert "stl_adversarial_plugins/specs/platoon-energy.stl" in names
+    assert {"stl_adversarial_plugins/data/efficiency_map.csv",
+            "stl_adversarial_plugins/data/torque_limit.csv"} <= names  # the powertrain tables
     installed = {"plugins": "stl_adversarial_plugins", "specs": "stl_adversarial_plugins/specs"}
     for top in SOURCES:  # every source file is in the wheel (a package missing from pyproject)
         for f in (REPO / top).rglob("*"):
