@@ -16,7 +16,7 @@ SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 
 def test_every_builtin_plugin_has_an_example_space():
     shipped = {p.stem for p in SWEEPS.glob("*.toml")}
-    assert {"platoon", "platoon-n", "cartpole"} <= shipped
+    assert {"platoon", "platoon-n", "cartpole", "platoon-energy"} <= shipped
     assert shipped <= set(available_plugins())
 
 
