@@ -32,6 +32,7 @@ import time as _time
 from collections.abc import Callable, Iterator, Sequence
 from typing import IO, Any
 
+from stl._main import positive_float
 from stl._output import short as _num
 from stl.errors import TraceError
 from stl.online import Monitor
@@ -48,27 +49,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``stl monitor`` after FORMULA_OR_SPEC (``-p`` is added by the caller)."""
     p.add_argument("trace", metavar="TRACE", nargs="?", default="-",
                    help="CSV file with a header row, or - for standard input (the default)")
-    p.add_argument("--dt", type=_positive_float, metavar="DT",
+    p.add_argument("--dt", type=positive_float, metavar="DT",
                    help="sampling period, for a stream without a time column")
     p.add_argument("--time-column", default="time", metavar="NAME",
                    help="name of the timestamp column (default: time)")
     p.add_argument("--json", action="store_true", help="print one JSON object per event")
     p.add_argument("--follow", action="store_true",
                    help="keep reading TRACE as it grows (like tail -f); end with --idle or Ctrl-C")
-    p.add_argument("--idle", type=_positive_float, metavar="SECONDS",
+    p.add_argument("--idle", type=positive_float, metavar="SECONDS",
                    help="with --follow: end the stream after SECONDS without a new row")
     p.add_argument("--keep-going", action="store_true",
                    help="skip a bad row with a warning instead of stopping with status 2")
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 def run(

@@ -30,6 +30,8 @@ Example:
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 import sys
 import traceback
@@ -116,3 +118,30 @@ def guarded(
         else:
             print(f"{line} (a bug: --debug or {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def ascii_float(text: str) -> float:
+    """``float(text)`` for plain ASCII numbers only (Python also reads '１' and '1_0').
+
+    Raises:
+        ValueError: ``text`` is not a plain ASCII number.
+    """
+    if not text.isascii() or "_" in text:
+        raise ValueError(text)
+    return float(text)
+
+
+def positive_float(text: str) -> float:
+    """An argparse ``type``: a finite ASCII number ``> 0`` (``--dt``, ``--idle``).
+
+    Example:
+        >>> positive_float("0.05")
+        0.05
+    """
+    try:
+        value = ascii_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value

@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from stl import _cli_monitor
-from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, guarded
+from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, ascii_float, guarded, positive_float
 from stl._names import KEYWORDS, check_signals, did_you_mean
 from stl._output import atomic_write, check_output
 from stl._output import short as _num
@@ -196,7 +196,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        ".feather/.arrow/.ipc, anything else CSV); Parquet and Feather need "
                        "the [arrow] extra (pyarrow)")
     add_params(check)
-    check.add_argument("--dt", type=_positive_float, metavar="DT",
+    check.add_argument("--dt", type=positive_float, metavar="DT",
                        help="sampling period, for a trace without a time column")
     check.add_argument("--time-column", default="time", metavar="NAME",
                        help="name of the timestamp column (default: time)")
@@ -230,23 +230,6 @@ def _build_parser() -> argparse.ArgumentParser:
     add_params(signals)
     signals.set_defaults(func=_cmd_signals)
     return parser
-
-
-def _ascii_float(text: str) -> float:
-    """``float(text)`` for plain ASCII numbers only (Python also reads '１' and '1_0')."""
-    if not text.isascii() or "_" in text:
-        raise ValueError(text)
-    return float(text)
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = _ascii_float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,7 +331,7 @@ def _parse_params(items: Sequence[str]) -> dict[str, float]:
         if name in KEYWORDS:
             raise _UsageError(f"-p {name}: {name!r} is a reserved keyword of the STL language, not a parameter")
         try:
-            params[name] = _ascii_float(value)
+            params[name] = ascii_float(value)
         except ValueError:
             raise _UsageError(f"-p {name}: expected a number, got {value!r}") from None
         if math.isnan(params[name]):

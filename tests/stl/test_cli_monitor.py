@@ -215,3 +215,11 @@ def test_dt_without_time_column(capsys, tmp_path):
     assert status == 0
     assert out.splitlines()[:2] == ["phi: satisfied (robustness 1), decided at t = 0.2",
                                     "phi: fails from t = 0.1 (robustness -2), known at t = 0.3"]
+
+
+def test_dt_takes_ascii_numbers_only(capsys, tmp_path):
+    """The same argument type as ``stl check``: a full-width digit is refused, not read as 1."""
+    csv = tmp_path / "t.csv"
+    csv.write_text("x\n1\n")
+    status, _, err = _run(capsys, "monitor", "G[0,1](x <= 3)", str(csv), "--dt", "\uff11")
+    assert status == 2 and "expected a positive number" in err
