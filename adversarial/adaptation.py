@@ -71,7 +71,7 @@ def adapt_attacker(
     batches = (system.sample_initial(config.batch_size, state_gen, "train", dtype).to(device)
                for _ in range(steps))
     with torch.enable_grad():
-        attacker_phase(Game(system, spec, config.h, config.semantics), controller, adapted, opt,
+        attacker_phase(Game(system, spec, config.h, config.semantics, config.violation_weight), controller, adapted, opt,
                        batches, config.horizon_at(last), generator=noise_gen,
                        temperature=config.temperature_at(last), clip=config.grad_clip,
                        where=f"adapting the attacker to {name or 'a controller'} before evaluation")

@@ -65,6 +65,10 @@ class TrainConfig:
         grad_clip: max global gradient norm per player (``None``: no clipping).
         semantics: ``"exact"`` or a smooth variant of the torch backend (training only;
             evaluation is always exact, in float64).
+        violation_weight: a window's negative robustness counts this many times in J (1: the
+            paper's J, where a violation costs as much as the same margin gains; larger values
+            make training care about violations, not margins: see
+            :func:`adversarial.objective.weigh_violations`).
         temperature: smooth-semantics temperature (``None``: the backend's default).
         temperature_final: if set, the temperature moves geometrically from ``temperature`` to
             ``temperature_final`` over training.
@@ -124,6 +128,7 @@ class TrainConfig:
     lr_defender: float = 1e-3
     grad_clip: float | None = 10.0
     semantics: str = "exact"
+    violation_weight: float = 1.0
     temperature: float | None = None
     temperature_final: float | None = None
     attacker_hidden: tuple[int, ...] = (10,)
@@ -204,6 +209,8 @@ def _validate(cfg: TrainConfig) -> None:
     for key in ("lr_attacker", "lr_defender"):
         need(positive(getattr(cfg, key)), key, "a positive number")
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
+    need(positive(cfg.violation_weight) and cfg.violation_weight >= 1, "violation_weight",
+         "a finite number >= 1 (1: the paper's J)")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
         need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,

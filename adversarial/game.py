@@ -43,7 +43,7 @@ from typing import Any
 import torch
 
 from adversarial.errors import NonFiniteError, TrainingError
-from adversarial.objective import combine, window_robustness
+from adversarial.objective import combine, weigh_violations, window_robustness
 from adversarial.policies import AttackerEnvironment, AttackerPopulation
 from adversarial.rollout import StackedEnvironment, rollout
 from adversarial.system import Controller, Environment, System
@@ -133,12 +133,15 @@ class Game:
         spec: the parsed spec (requirements and weights).
         h: window length in samples.
         semantics: the torch backend's semantics (``"exact"`` or a smooth variant).
+        violation_weight: negative window robustness counts this many times in J
+            (:func:`~adversarial.objective.weigh_violations`; 1: the paper's J).
     """
 
     system: System
     spec: Any
     h: int
     semantics: str = "exact"
+    violation_weight: float = 1.0
 
     def play(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
              *, generator: torch.Generator | None = None, temperature: float | None = None,
@@ -150,7 +153,7 @@ class Game:
         signals = checked_signals(self.system, run.states, where)
         per_req = window_robustness(self.spec, signals, self.h, dt=self.system.dt,
                                     semantics=self.semantics, temperature=temperature)
-        J = combine(self.spec, per_req).sum(dim=-1)
+        J = combine(self.spec, weigh_violations(per_req, self.violation_weight)).sum(dim=-1)
         ok = torch.stack([r.detach().amin(dim=-1) > 0 for r in per_req.values()]).all(dim=0)
         return J, ok
 

@@ -28,7 +28,8 @@ import torch
 
 from stl.backends.torch import sliding_robustness
 
-__all__ = ["combine", "combined_robustness", "objective", "objective_per_sample", "window_robustness"]
+__all__ = ["combine", "combined_robustness", "objective", "objective_per_sample", "weigh_violations",
+           "window_robustness"]
 
 
 def window_robustness(
@@ -71,6 +72,25 @@ def combined_robustness(
     """``R_Phi`` of every window: the weighted mean of the requirements, ``[B, T - h + 1]``."""
     per_req = window_robustness(spec, signals, h, dt=dt, semantics=semantics, temperature=temperature)
     return combine(spec, per_req)
+
+
+def weigh_violations(values: Mapping[str, torch.Tensor], weight: float) -> dict[str, torch.Tensor]:
+    """Robustness with every negative value multiplied by ``weight`` (``1``: unchanged).
+
+    The paper's J rewards margin and penalises violation at the same rate, so a policy can buy
+    a large margin on most windows with a violation on a few: with robustness normalised by the
+    state bounds, leaning the pole past 0.2 rad for three windows costs less J than the margin a
+    gentle controller gains elsewhere. ``weight > 1`` makes a violated window cost that many
+    times more than the same margin is worth; the map is continuous and piecewise linear, so
+    the satisfied windows keep their gradient.
+
+    Example:
+        >>> weigh_violations({"r": torch.tensor([0.5, -0.5])}, 10.0)["r"].tolist()
+        [0.5, -5.0]
+    """
+    if weight == 1:
+        return dict(values)
+    return {name: torch.where(v < 0, weight * v, v) for name, v in values.items()}
 
 
 def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:

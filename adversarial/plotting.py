@@ -124,21 +124,56 @@ def _one_signal(a: tuple[dict[str, float], float] | None) -> tuple[str, float, f
     return name, c, a[1]
 
 
+def _abs_form(e: Expr) -> tuple[float, Expr, float] | None:
+    """``e`` as ``(k, inner, c)`` with ``e = k * abs(inner) + c`` (``k != 0``), else ``None``.
+
+    Covers an absolute value scaled, shifted or negated by constants: ``abs(theta) / 1.5``,
+    ``2 - 3 * abs(x - 1)``.
+    """
+    if isinstance(e, Abs):
+        return 1.0, e.arg, 0.0
+    if isinstance(e, Neg):
+        inner = _abs_form(e.arg)
+        return None if inner is None else (-inner[0], inner[1], -inner[2])
+    if not isinstance(e, BinOp):
+        return None
+    left, right = _affine(e.left), _affine(e.right)
+    const_left = left is not None and not left[0]
+    const_right = right is not None and not right[0]
+    if e.op in ("+", "-") and (const_left or const_right):
+        if const_right:
+            form = _abs_form(e.left)
+            sign = 1.0 if e.op == "+" else -1.0
+            return None if form is None else (form[0], form[1], form[2] + sign * right[1])
+        form = _abs_form(e.right)
+        sign = 1.0 if e.op == "+" else -1.0
+        return None if form is None else (sign * form[0], form[1], left[1] + sign * form[2])
+    if e.op == "*" and (const_left or const_right):
+        k, form = (right[1], _abs_form(e.left)) if const_right else (left[1], _abs_form(e.right))
+        return None if form is None or k == 0 else (k * form[0], form[1], k * form[2])
+    if e.op == "/" and const_right and right[1] != 0:
+        form = _abs_form(e.left)
+        return None if form is None else (form[0] / right[1], form[1], form[2] / right[1])
+    return None
+
+
 def _from_compare(node: Compare, requirement: str) -> list[Threshold]:
     op, left, right = node.op, node.left, node.right
     if op in (">", ">="):  # as "<=": small <= large
         left, right, op = right, left, "<=" if op == ">=" else "<"
     if op not in ("<", "<="):
         return []
-    if isinstance(left, Abs) or isinstance(right, Abs):
-        inner, bound = (left.arg, right) if isinstance(left, Abs) else (right.arg, left)
-        one, c = _one_signal(_affine(inner)), _affine(bound)
-        if one is None or c is None or c[0]:
+    form = _abs_form(BinOp("-", left, right))
+    if form is not None:
+        k, inner, c = form  # k abs(a x + b) + c <= 0
+        one = _one_signal(_affine(inner))
+        if one is None:
             return []
         name, a, b = one
-        roots = sorted(((-c[1] - b) / a, (c[1] - b) / a))
-        # abs(.) <= c allows the band between the roots; c <= abs(.) allows the outside.
-        sides = ("above", "below") if isinstance(left, Abs) else ("below", "above")
+        bound = -c / k
+        roots = sorted(((-bound - b) / a, (bound - b) / a))
+        # abs(.) <= bound (k > 0) allows the band between the roots; abs(.) >= bound the outside.
+        sides = ("above", "below") if k > 0 else ("below", "above")
         return [Threshold(name, r, side, requirement) for r, side in zip(roots, sides)]
     one = _one_signal(_affine(BinOp("-", left, right)))
     if one is None:

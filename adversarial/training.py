@@ -200,7 +200,7 @@ class Trainer:
         self.opt_defender = torch.optim.Adam(self.defender.parameters(), lr=config.lr_defender)
         self.opt_attacker = torch.optim.Adam(self.attacker.parameters(), lr=config.lr_attacker)
         self.scripted = self._select_scripted()
-        self.game = Game(system, spec, config.h, config.semantics)
+        self.game = Game(system, spec, config.h, config.semantics, config.violation_weight)
         self.iteration = 0
         self.train_seconds = 0.0
         self.member_J = torch.zeros(config.attackers, dtype=torch.float64)

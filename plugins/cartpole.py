@@ -74,6 +74,8 @@ __all__ = [
 SPEC_PATH = spec_file("cartpole.stl")
 
 THETA_REQ, DIST_REQ = 0.2, 2.0  # the requirements' bounds (specs/cartpole.stl)
+#: Largest target offset [m] of the training split's mid-chase states (sample_initial).
+TRAIN_OFFSET = 1.5
 # Slack of the LOST certificate [m]: every defender must leave the band by more than this.
 _CERT_TOL = 1e-9
 
@@ -350,11 +352,18 @@ class CartPole(System):
     def sample_initial(
         self, n: int, generator: torch.Generator, split: str = "train", dtype: torch.dtype = torch.float32
     ) -> torch.Tensor:
-        """``n`` initial states ``[n, 8]``, the same distribution for both splits (paper, App. B).
+        """``n`` initial states ``[n, 8]``: the paper's distribution (App. B), and a wider one in training.
 
-        ``x ~ U(-1, 1)`` m, ``v ~ U(-1, 1)`` m/s, ``theta ~ U(-0.1, 0.1)`` rad,
+        Test (the paper's): ``x ~ U(-1, 1)`` m, ``v ~ U(-1, 1)`` m/s, ``theta ~ U(-0.1, 0.1)`` rad,
         ``omega ~ U(-1, 1)`` rad/s, ``target = x + U(-offset, offset)``; the last target
-        velocity, friction and force are 0.
+        velocity, friction and force 0.
+
+        Train: each state is drawn from the test distribution with probability 1/2, otherwise
+        mid-chase: the target already moving (last velocity ``U(-V, V)``, ``V = target_speed``),
+        the cart at that velocity ``+ U(-1, 1)`` m/s and up to ``TRAIN_OFFSET`` m off the target.
+        Rollouts of 2-5 s from the paper's states never reach the steady chase of a 10 s test,
+        where a defender with a weak position gain settles outside the 2 m band (docs/cartpole.md,
+        "Training").
 
         Raises:
             ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
@@ -363,11 +372,19 @@ class CartPole(System):
             raise ValueError(f"CartPole.sample_initial: split must be 'train' or 'test', got {split!r}")
         if n < 0:
             raise ValueError(f"CartPole.sample_initial: n must be >= 0, got {n}")
+        p = self.params
         u = 2 * torch.rand(n, 5, generator=generator, dtype=dtype, device=generator.device) - 1
-        half = torch.tensor([1.0, 1.0, 0.1, 1.0, self.params.offset], dtype=dtype, device=u.device)
+        half = torch.tensor([1.0, 1.0, 0.1, 1.0, p.offset], dtype=dtype, device=u.device)
         x, v, theta, omega, off = (u * half).unbind(-1)
+        v_target = torch.zeros_like(x)
+        if split == "train":
+            chase = 2 * torch.rand(n, 3, generator=generator, dtype=dtype, device=generator.device) - 1
+            wide = chase[:, 0] > 0
+            v_target = torch.where(wide, p.target_speed * chase[:, 1], v_target)
+            v = torch.where(wide, v_target + v, v)
+            off = torch.where(wide, TRAIN_OFFSET * chase[:, 2], off)
         zero = torch.zeros_like(x)
-        return torch.stack((x, v, theta, omega, x + off, zero, zero, zero), dim=-1)
+        return torch.stack((x, v, theta, omega, x + off, v_target, zero, zero), dim=-1)
 
     # --- baselines and scripted environments ----------------------------------------------
 

@@ -52,6 +52,7 @@ def test_overrides_parse(text, key, value):
     ({"overrides": ["semantics=fuzzy"]}, r"semantics = 'fuzzy': expected one of exact"),
     ({"overrides": ["h=100"]}, r"h = 100: expected a window of at most H \+ 1"),
     ({"overrides": ["scripted_mix=1.5"]}, r"scripted_mix"),
+    ({"overrides": ["violation_weight=0.5"]}, r"violation_weight = 0.5: expected a finite number >= 1"),
     ({"plugin_defaults": {"hiden": 3}}, r"'hiden' \(plugin default_hparams\)"),
     ({"plugin_defaults": {"H": "forty"}}, r"H = 'forty'"),
     ({"config_file": "/no/such/file.toml"}, r"config file not found"),

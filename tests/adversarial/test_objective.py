@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from adversarial.objective import combined_robustness, objective, objective_per_sample
+from adversarial.objective import (
+    combine,
+    combined_robustness,
+    objective,
+    objective_per_sample,
+    weigh_violations,
+    window_robustness,
+)
 from stl.spec import parse_spec
 
 SPEC = """
@@ -48,3 +55,20 @@ def test_smooth_semantics_is_differentiable():
     J = objective(spec, {"x": x, "v": v}, 4, dt=0.05, semantics="smooth", temperature=10.0)
     J.backward()
     assert torch.isfinite(x.grad).all() and x.grad.abs().sum() > 0
+
+
+def test_violation_weight_scales_only_the_violated_windows():
+    spec = parse_spec(SPEC)
+    gen = torch.Generator().manual_seed(1)
+    signals = {"x": torch.randn(4, 12, generator=gen, dtype=torch.float64),
+               "v": torch.randn(4, 12, generator=gen, dtype=torch.float64)}
+    per = window_robustness(spec, signals, 4, dt=0.05)
+    weighted = weigh_violations(per, 7.0)
+    for name, rho in per.items():
+        assert (rho < 0).any() and (rho > 0).any()
+        torch.testing.assert_close(weighted[name], torch.where(rho < 0, 7 * rho, rho), rtol=0, atol=0)
+    assert weigh_violations(per, 1.0) == per
+    # J of the weighted robustness = the naive J minus 6 times the violated windows' robustness
+    J = combine(spec, weighted).sum(dim=-1)
+    negative = combine(spec, {k: v.clamp(max=0) for k, v in per.items()}).sum(dim=-1)
+    np.testing.assert_allclose(J.numpy(), _naive(spec, signals, 4, 0.05) + 6 * negative.numpy(), rtol=1e-12)

@@ -190,6 +190,19 @@ def test_spec_thresholds():
                    ("z", -1.0, "below", "c"), ("z", 1.0, "above", "c")]
 
 
+@pytest.mark.parametrize("text, expected", [
+    ("G[0, 1](abs(theta) / 1.5 <= theta_max / 1.5)", [(-0.2, "above"), (0.2, "below")]),  # normalised
+    ("abs(d - 1) / 30 <= 2 / 30", [(-1.0, "above"), (3.0, "below")]),
+    ("2 - 3 * abs(theta) >= -1", [(-1.0, "above"), (1.0, "below")]),
+    ("-abs(theta) >= -3", [(-3.0, "above"), (3.0, "below")]),
+    ("1 <= abs(2 * theta) / 4", [(-2.0, "below"), (2.0, "above")]),  # outside a band
+    ("abs(theta) + abs(d) <= 1", []),  # two signals: no threshold on one
+])
+def test_spec_thresholds_of_scaled_absolute_values(text, expected):
+    spec = parse_spec(f"param theta_max = 0.2\nrequire r: {text}")
+    assert [(round(t.value, 12), t.allowed) for t in spec_thresholds(spec)] == expected
+
+
 def test_default_plot_draws_units_thresholds_and_time_unit():
     from matplotlib.figure import Figure
 

@@ -57,6 +57,19 @@ def test_scripted_worst_objective_is_the_minimum_over_opponents(toy, toy_spec, f
         assert (J <= Js + 1e-6).all()
 
 
+def test_violation_weight_reaches_both_players_objective(toy, toy_spec, fast_config):
+    plain, weighted = Trainer(toy, toy_spec, fast_config()), Trainer(toy, toy_spec, fast_config("violation_weight=50"))
+    assert weighted.game.violation_weight == 50 and plain.game.violation_weight == 1
+    initial = toy.sample_initial(8, torch.Generator().manual_seed(4))
+    J = [t.game.against_population(initial, DefenderController(plain.defender), plain.attacker, 20,
+                                   generator=torch.Generator().manual_seed(5))
+         for t in (plain, weighted)]
+    violated = ~J[0][1]
+    assert violated.any()  # the untrained defender violates somewhere: the weight must show there
+    assert (J[1][0][violated] < J[0][0][violated]).all()
+    torch.testing.assert_close(J[1][0][~violated], J[0][0][~violated])
+
+
 def test_scripted_worst_excludes_scripted_mix(fast_config):
     with pytest.raises(ConfigError, match="scripted_worst"):
         fast_config("scripted_worst=true", "scripted_mix=0.5")

@@ -18,6 +18,7 @@ from adversarial.training import Trainer
 from stl.spec import load_spec
 from stl_adversarial_plugins.cartpole import (
     SPEC_PATH,
+    TRAIN_OFFSET,
     CartPole,
     CartPoleParams,
     LQRSlidingMode,
@@ -111,14 +112,24 @@ def test_default_spec_names_the_plugins_signals(system: CartPole) -> None:
 
 
 def test_sampling_is_seeded_and_in_range(system: CartPole) -> None:
-    a = system.sample_initial(2000, torch.Generator().manual_seed(3), "train", F64)
-    b = system.sample_initial(2000, torch.Generator().manual_seed(3), "train", F64)
+    a = system.sample_initial(2000, torch.Generator().manual_seed(3), "test", F64)
+    b = system.sample_initial(2000, torch.Generator().manual_seed(3), "test", F64)
     assert torch.equal(a, b)
     half = torch.tensor([1.0, 1.0, 0.1, 1.0])
     assert (a[:, :4].abs() <= half).all() and (a[:, :4].abs() > 0.9 * half).any(dim=0).all()
     offset = a[:, 4] - a[:, 0]
     assert offset.abs().max() <= 0.5 and offset.abs().max() > 0.45
     assert (a[:, 5:] == 0).all()
+    # Train: half the paper's states, half mid-chase (the target moving, the cart near its speed).
+    t = system.sample_initial(4000, torch.Generator().manual_seed(3), "train", F64)
+    chase = t[:, 5] != 0
+    assert 0.45 < chase.double().mean() < 0.55
+    paper = t[~chase]
+    assert (paper[:, 1].abs() <= 1).all() and ((paper[:, 4] - paper[:, 0]).abs() <= 0.5).all()
+    assert (t[:, 5].abs() <= system.params.target_speed).all()
+    assert ((t[chase, 1] - t[chase, 5]).abs() <= 1).all()
+    assert ((t[:, 4] - t[:, 0]).abs() <= TRAIN_OFFSET).all() and (t[:, 4] - t[:, 0]).abs().max() > 1.4
+    assert (t[:, 2].abs() <= 0.1).all() and (t[:, 3].abs() <= 1).all() and (t[:, 6:] == 0).all()
     with pytest.raises(ValueError, match="split"):
         system.sample_initial(3, torch.Generator(), "validation")
 
