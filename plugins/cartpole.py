@@ -52,6 +52,7 @@ from adversarial.profiles import Profile, Scripted, bang_bang, constant, sine, s
 from adversarial.system import (
     LOST,
     UNDETERMINED,
+    VIABLE,
     ActionSpace,
     Controller,
     Environment,
@@ -66,7 +67,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "CartPole", "CartPoleParams", "LQRSlidingMode", "LQRTracking", "Runaway", "dare_gain",
+    "CartPole", "CartPoleParams", "LQRSlidingMode", "LQRTracking", "LinearWitness", "Runaway", "dare_gain",
     "linearise", "target_profiles",
 ]
 
@@ -76,6 +77,8 @@ SPEC_PATH = spec_file("cartpole.stl")
 THETA_REQ, DIST_REQ = 0.2, 2.0  # the requirements' bounds (specs/cartpole.stl)
 #: Largest target offset [m] of the training split's mid-chase states (sample_initial).
 TRAIN_OFFSET = 1.5
+# Relative slack of the VIABLE certificate's bounds (float64 rounding of 200 matrix powers).
+_VIABLE_SLACK = 1e-9
 # Slack of the LOST certificate [m]: every defender must leave the band by more than this.
 _CERT_TOL = 1e-9
 
@@ -268,12 +271,12 @@ class CartPole(System):
     # speed or friction range can be evaluated at another (adveval --system target_speed=2).
     evaluation_params = ("target_speed", "mu_max", "integrator", "offset")
     default_hparams: Mapping[str, Any] = {
-        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 300,
+        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 200,
         "attacker_steps": 1, "defender_steps": 2, "batch_size": 128, "attacker_hidden": (10,),
         "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
         "grad_clip": None, "H_test": 200, "scripted_worst": True,
         "scripted_envs": ("reversals", "runaway"), "attackers": 2,
-        "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
+        "attacker_bias_spread": 2.0, "eval_attacker_steps": 200, "violation_weight": 100.0,
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
@@ -420,27 +423,90 @@ class CartPole(System):
     # --- honest evaluation ----------------------------------------------------------------
 
     def certify(self, initial: torch.Tensor, steps: int) -> torch.Tensor:
-        """LOST or UNDETERMINED per initial state ``[N, 8]`` over samples ``0..steps``.
+        """VIABLE, LOST or UNDETERMINED per initial state ``[N, 8]`` over samples ``0..steps``.
 
         LOST: against a target that runs off at full speed (either way), every defender loses the
         pole or the target; the proof bounds the motion of ``q = x + l theta`` by a double
-        integrator whenever ``|theta| < 0.2`` (docs/cartpole.md, "Certification"). It is a proof
-        for the semi-implicit Euler scheme only (with ``rk4`` nothing is certified). No state is
-        certified VIABLE: no proof is implemented, and none is claimed from failed attacks.
+        integrator whenever ``|theta| < 0.2`` (docs/cartpole.md, "Certification").
+        VIABLE: the linear witness controller :class:`LinearWitness` keeps both requirements
+        against every friction and target sequence: a worst-case (peak-to-peak) bound of its
+        closed loop, with the nonlinearity and the friction as bounded disturbances
+        (:meth:`viable`). Both are proofs for the semi-implicit Euler scheme only (with ``rk4``
+        nothing is certified); neither is claimed from failed attacks.
 
         Example:
             >>> s = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             ...                   [0.0, 1.0, 0.1, 1.0, -0.5, 0.0, 0.0, 0.0]], dtype=torch.float64)
             >>> CartPole({"target_speed": 2.0}).certify(s, 200).tolist()  # at rest; racing away
             [0, 2]
-            >>> CartPole().certify(s, 200).tolist()  # at 1 m/s neither is provably lost
+            >>> CartPole().certify(s, 200).tolist()  # at 1 m/s neither is proven either way
             [0, 0]
+            >>> CartPole({"target_speed": 0.5}).certify(s, 200).tolist()  # at rest: provably viable
+            [1, 0]
         """
         codes = np.full(initial.shape[0], UNDETERMINED, dtype=np.int64)
         if self.params.integrator == "euler" and initial.shape[0]:
             s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, len(self.state_names))
+            codes[self.viable(s, steps)] = VIABLE
             codes[self._lost(s, steps)] = LOST
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
+
+    def viable(self, s: np.ndarray, steps: int) -> np.ndarray:
+        """Which states ``[N, 8]`` :class:`LinearWitness` provably keeps in both bands for ``steps`` steps.
+
+        The witness's closed loop on ``z = (x - target, v, theta, omega, v_target)``, linearised
+        at the upright rest with friction ``mu_max / 2``, is ``z' = M z + G u + E1 d_a + E2 d_p``:
+        ``u`` the attacker's new target velocity (``|u| <= V``), ``d_a`` what the cart's
+        acceleration differs from the linear model's (friction ``(mu - mu_max / 2) v``, the
+        pendulum's nonlinear terms), ``d_p`` the same for the pole's. While ``|theta| <= 0.2``,
+        ``|v| <= V_b``, ``|omega| <= W_b`` and ``|f| <= F_b``, both are bounded (``d_a_max``,
+        ``d_p_max``, docs/cartpole.md), and every output ``c z_k`` satisfies
+        ``|c z_k| <= |c M^k z_0| + sum_{j<k} (|c M^j G| V + |c M^j E1| d_a_max + |c M^j E2| d_p_max)``
+        (exact for the linear part: the worst sequence is bang-bang). If these bounds keep
+        ``|x - target| <= 2``, ``|theta| <= 0.2`` and the assumed ``V_b``, ``W_b``, ``F_b`` at
+        every sample, induction on ``k`` closes the argument; ``F_b <= force_max`` means the
+        force never saturates, ``V_b < v_max`` no speed limit, and the end stops are checked
+        from the target's largest excursion. Tried with each of :data:`WITNESS_ASSUMPTIONS`.
+        """
+        p, dt = self.params, self.dt
+        if p.integrator != "euler" or not s.shape[0]:
+            return np.zeros(s.shape[0], dtype=bool)
+        mu0 = p.mu_max / 2
+        A, B = linearise(p, dt, mu0)
+        k5 = LinearWitness.gains(self)
+        M = np.zeros((5, 5))
+        M[:4, :4] = A
+        M[:4, :] -= np.outer(B[:, 0], k5)
+        G = np.array([-dt, 0.0, 0.0, 0.0, 1.0])           # the new target velocity
+        E1 = np.append(B[:, 0] * p.m_cart, 0.0)          # per m/s^2 of the cart
+        E2 = np.array([0.0, 0.0, dt * dt, dt, 0.0])      # per rad/s^2 of the pole
+        C = np.vstack([np.eye(5)[:4], -k5])               # dist, v, theta, omega, force
+        z0 = np.stack([s[:, 0] - s[:, 4], s[:, 1], s[:, 2], s[:, 3], s[:, 5]], axis=1)
+        tb, sb = THETA_REQ, math.sin(THETA_REQ)
+        mp, mc, g, half = p.m_pole, p.m_cart, p.g, p.length
+        # The end stops stay out of reach: the target moves at most V steps dt from its start.
+        far = np.abs(s[:, 4]) + p.target_speed * dt * steps + DIST_REQ < p.x_max
+        ok_any = np.zeros(s.shape[0], dtype=bool)
+        powers = [np.eye(5)]
+        for _ in range(steps):
+            powers.append(M @ powers[-1])
+        CM = np.stack([C @ Mk for Mk in powers])                           # [steps+1, 5, 5]
+        gain = np.abs(CM @ np.stack([G, E1, E2], axis=1))                 # [steps+1, 5, 3]
+        # Disturbances act from step 0: the bound at sample k sums the gains of lags 0..k-1.
+        summed = np.concatenate([np.zeros((1, 5, 3)), np.cumsum(gain[:-1], axis=0)])
+        free = np.abs(np.einsum("koi,ni->nko", CM, z0))                   # [N, steps+1, 5]
+        for v_b, w_b, f_b in WITNESS_ASSUMPTIONS:
+            if f_b > p.force_max or v_b >= p.v_max:
+                continue
+            d_a = ((f_b + mu0 * v_b + mp * g * sb) * mp * sb**2 / mc**2
+                   + ((p.mu_max - mu0) * v_b + mp * half * w_b**2 * sb) / mc
+                   + mp * g * (2 * tb**3 / 3) / mc)
+            acc_lin = (f_b + mu0 * v_b + mp * g * tb) / mc
+            d_p = (g * tb**3 / 6 + (tb**2 / 2) * (acc_lin + d_a)) / half
+            forced = summed @ np.array([p.target_speed, d_a, d_p])         # [steps+1, 5]
+            limit = np.array([DIST_REQ, v_b, tb, w_b, f_b]) * (1 - _VIABLE_SLACK)
+            ok_any |= ((free + forced[None]) <= limit).all(axis=(1, 2))
+        return ok_any & far
 
     def pole_mass_bound(self, omega0: np.ndarray) -> np.ndarray:
         """``B [N]``: a bound on ``|p[k+1] - p[k]| / dt`` (``p = v + l omega``) while ``|theta| <= 0.2``.
@@ -567,6 +633,45 @@ class LQRSlidingMode(LQRTracking):
         u = (self.feedback(obs) + self.smc_gain * torch.sign(sigma) * level
              + self.kp * dist + self.kv * (v - v_target))
         return self.system.defender_action.clip(u[:, None]), None
+
+
+#: Weights of the VIABLE certificate's witness (an LQR that ignores the target's velocity): the
+#: best of a grid of LQR tunings at 0.5 and 0.75 m/s (docs/cartpole.md, "Certification").
+WITNESS_Q: tuple[float, float, float, float] = (10.0, 1.0, 1000.0, 10.0)
+WITNESS_R: float = 0.1
+#: ``(V_b, W_b, F_b)``: bounds on ``|v|``, ``|omega|`` and ``|f|`` the certificate assumes and
+#: then verifies; a state is VIABLE if one of them closes the induction.
+WITNESS_ASSUMPTIONS: tuple[tuple[float, float, float], ...] = ((1.5, 1.5, 10.0), (2.0, 2.0, 15.0),
+                                                                (2.5, 3.0, 30.0))
+
+
+class LinearWitness(Controller):
+    """The witness of the VIABLE certificate: ``f = -K (x - target, v, theta, omega)``, no saturation.
+
+    An LQR (:data:`WITNESS_Q`, :data:`WITNESS_R`, friction ``mu_max / 2`` in the design model)
+    on the distance and the cart's own velocity: it does not use the target's velocity, which
+    an attacker can flip every step. :meth:`CartPole.viable` proves, per state, that its force
+    stays inside the box; it is clipped here all the same (it acts from any state).
+
+    Example:
+        >>> sys = CartPole()
+        >>> [round(float(k), 2) for k in LinearWitness.gains(sys)]
+        [-4.75, -8.36, -74.17, -11.73, 0.0]
+    """
+
+    def __init__(self, system: CartPole) -> None:
+        self.system, self.K = system, torch.as_tensor(self.gains(system))
+
+    @staticmethod
+    def gains(system: CartPole) -> np.ndarray:
+        """``k [5]`` with ``f = -k . (x - target, v, theta, omega, v_target)`` (the last is 0)."""
+        return np.append(system.lqr_gain(WITNESS_Q, WITNESS_R), 0.0)
+
+    def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
+        return None
+
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
+        return self.system.defender_action.clip(-(obs @ self.K.to(obs))[:, None]), None
 
 
 # --- scripted environments ---------------------------------------------------------------------

@@ -13,7 +13,7 @@ from adversarial.config import resolve_config
 from adversarial.errors import ConfigError
 from adversarial.evaluation import evaluate
 from adversarial.rollout import rollout
-from adversarial.system import LOST, Controller, Environment
+from adversarial.system import LOST, VIABLE, Controller, Environment
 from adversarial.training import Trainer
 from stl.spec import load_spec
 from stl_adversarial_plugins.cartpole import (
@@ -21,6 +21,7 @@ from stl_adversarial_plugins.cartpole import (
     TRAIN_OFFSET,
     CartPole,
     CartPoleParams,
+    LinearWitness,
     LQRSlidingMode,
     LQRTracking,
     Runaway,
@@ -375,6 +376,47 @@ def test_lost_states_defeat_every_controller_we_have(speed: float) -> None:
     for ctrl in controllers:
         both = [_satisfied(system, rollout(system, ctrl, _Constant(0.0, u), states, 200)) for u in (speed, -speed)]
         assert not (both[0] & both[1]).any()  # the proof's target (one of the two) defeats it
+
+
+class _RandomBang(Environment):
+    """Friction and target velocity at a random corner of the attacker's box, redrawn every step."""
+
+    def __init__(self, system: CartPole, seed: int) -> None:
+        self.system, self.seed = system, seed
+
+    def reset(self, state, generator=None):
+        return torch.Generator().manual_seed(self.seed)
+
+    def act(self, state, obs, step, memory):
+        p = self.system.params
+        corner = torch.randint(0, 2, (state.shape[0], 2), generator=memory).to(state.dtype)
+        return torch.stack((corner[:, 0] * p.mu_max, (2 * corner[:, 1] - 1) * p.target_speed), dim=-1), memory
+
+
+@pytest.mark.parametrize("speed", [0.5, 0.75])
+def test_viable_states_are_kept_by_the_witness_against_everything(speed: float) -> None:
+    system = CartPole({"target_speed": speed})
+    initial = system.sample_initial(1000, torch.Generator().manual_seed(8), "test", F64)
+    codes = system.certify(initial, 200)
+    viable = codes == VIABLE
+    assert viable.sum() > 500  # the proof is not vacuous at these speeds
+    states = initial[viable][:200]
+    witness = LinearWitness(system)
+    envs = [*system.scripted_environments().values(), _RandomBang(system, 1), _RandomBang(system, 2),
+            *(_Constant(mu, u) for mu in (0.0, system.params.mu_max) for u in (speed, -speed))]
+    for env in envs:
+        run = rollout(system, witness, env, states, 200, generator=torch.Generator().manual_seed(3))
+        assert _satisfied(system, run).all()
+        assert (run.u_a.abs() < system.params.force_max).all()  # the proof's "no saturation"
+    assert (system.certify(initial, 200) == VIABLE).sum() == viable.sum()  # deterministic
+
+
+def test_viable_needs_the_euler_scheme_and_shrinks_with_the_horizon() -> None:
+    system = CartPole({"target_speed": 0.5})
+    initial = system.sample_initial(300, torch.Generator().manual_seed(9), "test", F64)
+    short, long = (system.certify(initial, n) == VIABLE for n in (20, 200))
+    assert (long <= short).all()
+    assert not (CartPole({"target_speed": 0.5, "integrator": "rk4"}).certify(initial, 200) == VIABLE).any()
 
 
 def test_short_horizons_certify_fewer_lost_states(fast: CartPole, test_states) -> None:
