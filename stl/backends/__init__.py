@@ -3,7 +3,7 @@
 * :mod:`stl.backends.numpy` — exact semantics on NumPy arrays (offline monitoring);
 * :mod:`stl.backends.torch` — exact and smooth semantics on torch tensors (training);
 * :mod:`stl.backends.dense` — dense time, signals held between samples
-  (``interpolation="previous"``), on NumPy arrays.
+  (``interpolation="previous"``): the geometry, with the values of either backend.
 
 :func:`evaluate` picks the backend from the type of the signals without importing torch unless
 a tensor arrives, so ``import stl`` and ``stl check`` stay torch-free.
@@ -41,24 +41,29 @@ def evaluate(
     interpolation: str = "samples",
 ) -> Any:
     """Robustness of ``formula`` on ``signals`` (see :meth:`stl.syntax.Formula.robustness`)."""
-    if interpolation != "samples":
-        if interpolation not in INTERPOLATIONS:
+    if interpolation not in INTERPOLATIONS:
+        raise STLError(
+            f"interpolation must be one of {', '.join(map(repr, INTERPOLATIONS))}, got "
+            f"{interpolation!r} ('linear' is not implemented)"
+        )
+    if any(is_tensor(v) for v in signals.values()):
+        from stl.backends import torch as backend
+
+        return backend.robustness(
+            formula, signals, time, dt=dt, semantics=semantics, temperature=temperature,
+            interpolation=interpolation,
+        )
+    if interpolation == "previous":
+        if semantics != "exact":
             raise STLError(
-                f"interpolation must be one of {', '.join(map(repr, INTERPOLATIONS))}, got "
-                f"{interpolation!r} ('linear' is not implemented)"
-            )
-        if semantics != "exact" or any(is_tensor(v) for v in signals.values()):
-            raise STLError(
-                "interpolation='previous' is implemented for the exact semantics on NumPy "
-                "arrays only (convert tensors with .numpy(), or use interpolation='samples')"
+                f"semantics {semantics!r} needs torch tensors: NumPy arrays give only 'exact' "
+                "robustness (pass torch tensors to use smooth semantics)"
             )
         from stl.backends import dense
 
         return dense.robustness(formula, signals, time, dt=dt)
-    if any(is_tensor(v) for v in signals.values()):
-        from stl.backends import torch as backend
-    else:
-        from stl.backends import numpy as backend  # type: ignore[no-redef]
+    from stl.backends import numpy as backend  # type: ignore[no-redef]
+
     return backend.robustness(
         formula, signals, time, dt=dt, semantics=semantics, temperature=temperature
     )

@@ -1,4 +1,4 @@
-"""Dense-time robustness with piecewise-constant signals (``interpolation="previous"``), NumPy.
+"""Dense-time robustness with piecewise-constant signals (``interpolation="previous"``).
 
 The sampled signals are read as functions of continuous time on ``[t_0, t_last]``: ``x(t) =
 x[k]`` for ``t_k <= t < t_{k+1}`` and ``x(t_last) = x[T-1]``. Windows are intervals of time,
@@ -11,12 +11,18 @@ crosses a breakpoint ``beta`` of the argument, so the breakpoints of ``G[a,b] p`
 ``beta - a`` and ``beta - b``. A signal is held as its breakpoints ``B`` and its values on the
 *atoms* ``B_0, (B_0, B_1), B_1, ..., B_{n-1}`` (points and the open intervals between them:
 values may differ at a point, e.g. where a window stops reaching ``t_last``). Each temporal
-operator is computed by the sampled (discrete-time) backend on a grid that holds, for every
+operator is computed by a sampled (discrete-time) backend on a grid that holds, for every
 output atom's position ``s``, the points ``s``, ``s + a``, ``s + b`` and every atom of the
 argument: on such a grid the windowed min/max and the until over grid points are the dense ones
 (every atom meeting a window has a grid point inside it). The sample times are always
 breakpoints, so the result is read off at the samples; ``breakpoints=True`` returns every
 breakpoint instead.
+
+The geometry (breakpoints, grids, which atom each grid point reads) depends on the time stamps
+and the formula only, never on the values: :func:`evaluate` computes it here, with NumPy, and
+leaves the values to an :class:`Ops` of a sampled backend, which gathers them and applies its
+own rules on each grid. This module's :func:`robustness` uses the NumPy backend;
+``stl.backends.torch`` passes its own (batched, differentiable, every semantics).
 
 The tolerance ``eps`` of ``docs/semantics.md`` applies as in the sampled semantics: a point within
 ``eps`` of a breakpoint counts as on it.
@@ -33,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -44,31 +50,83 @@ from stl.backends._inputs import check_time
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError
 
-__all__ = ["DENSE", "robustness"]
+__all__ = ["DENSE", "Ops", "Signal", "evaluate", "refuse_sample_operators", "robustness"]
 
 _POINTWISE_LEAVES = (S.Compare, S.TrueF, S.FalseF)
 
+P, Q = S.Var("p"), S.Var("q")
+ATOM_P = S.Compare(">", P, S.Const(0.0))
+"""Placeholder operand: rules are applied to ``type(node)(ATOM_P, ...)`` with ``ATOM_P``'s value
+given (a memo entry in the torch backend, the signal ``p`` in NumPy, where ``p - 0 == p``)."""
+ATOM_Q = S.Compare(">", Q, S.Const(0.0))
 
-class _Signal:
+
+class Ops(Protocol):
+    """What the engine asks of a sampled backend; ``V`` is its value type (array, tensor pair).
+
+    * ``leaf(node)``: the robustness of a formula without temporal operators at the samples;
+    * ``take(values, idx)``: ``values[..., idx]`` for a host-side ``int64`` index array;
+    * ``apply(op, time, operands)``: the sampled robustness of ``op`` (built on ``ATOM_P`` /
+      ``ATOM_Q``) with ``operands = {"p": ..., "q": ...}`` on the time stamps ``time``
+      (``None``: a pointwise ``op``, no time needed).
+    """
+
+    def leaf(self, node: S.Formula) -> Any: ...
+
+    def take(self, values: Any, idx: np.ndarray) -> Any: ...
+
+    def apply(self, op: S.Formula, time: np.ndarray | None, operands: dict[str, Any]) -> Any: ...
+
+
+class Signal:
     """Breakpoints ``b [n]`` and values ``atoms [..., 2n - 1]`` (points at even indices)."""
 
     __slots__ = ("atoms", "b")
 
-    def __init__(self, b: np.ndarray, atoms: np.ndarray) -> None:
+    def __init__(self, b: np.ndarray, atoms: Any) -> None:
         self.b = b
         self.atoms = atoms
 
-    def at(self, q: np.ndarray, eps: float) -> np.ndarray:
-        """The values at the times ``q`` (each inside ``[t_0, t_last]``)."""
-        return self.atoms[..., _atom_index(self.b, q, eps)]
-
 
 class _Ctx:
-    def __init__(self, signals: Mapping[str, Any], time: np.ndarray) -> None:
-        self.signals = signals
+    def __init__(self, time: np.ndarray, ops: Ops) -> None:
         self.time = time
+        self.ops = ops
         self.eps = time_tolerance(time)
         self.t0, self.t1 = float(time[0]), float(time[-1])
+
+    def at(self, s: Signal, q: np.ndarray, eps: float | None = None) -> Any:
+        """``s``'s values at the times ``q`` (each inside ``[t_0, t_last]``)."""
+        return self.ops.take(s.atoms, _atom_index(s.b, q, self.eps if eps is None else eps))
+
+
+def refuse_sample_operators(formula: S.Formula) -> None:
+    """Raise if ``formula`` counts samples (``prev next rise fall``): no meaning in dense time."""
+    for node in formula.walk():
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):  # rise/fall: defined by prev
+            raise STLError(
+                f"'{node}' counts samples: it has no meaning in dense time "
+                "(use interpolation='samples')"
+            )
+
+
+def evaluate(formula: S.Formula, time: np.ndarray, ops: Ops) -> tuple[Signal, Any]:
+    """The dense robustness signal of ``formula`` and its values at the samples ``time``.
+
+    Args:
+        formula: the formula (without sample operators: see :func:`refuse_sample_operators`).
+        time: the time stamps ``[T]``, strictly increasing (checked by the caller's backend).
+        ops: the sampled backend's operations.
+
+    Returns:
+        ``(signal, at_samples)``: every breakpoint with its atoms, and ``ops.take`` of them at
+        the sample times.
+    """
+    refuse_sample_operators(formula)
+    ctx = _Ctx(time, ops)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        out: Signal = DENSE.evaluate(formula, ctx)
+    return out, ctx.at(out, time, 0.0)
 
 
 def robustness(
@@ -79,7 +137,7 @@ def robustness(
     dt: float | None = None,
     breakpoints: bool = False,
 ) -> Any:
-    """Dense-time robustness of ``formula``, signals held constant between samples.
+    """Dense-time robustness of ``formula`` on NumPy signals, held constant between samples.
 
     Args:
         formula: the formula; ``prev``, ``next``, ``rise`` and ``fall`` (sample operators) are
@@ -102,24 +160,34 @@ def robustness(
         >>> t.tolist(), rho.tolist()
         ([0.0, 0.5, 1.0], [1.0, -2.0, inf])
     """
-    for node in formula.walk():
-        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):  # rise/fall: defined by prev
-            raise STLError(
-                f"'{node}' counts samples: it has no meaning in dense time "
-                "(use interpolation='samples')"
-            )
+    refuse_sample_operators(formula)
     # The sampled backend checks the signals and the time base, and gives the output shape.
     shape = sampled.robustness(formula, signals, time, dt=dt).shape
     n = shape[-1]
     t, step = check_time(time, dt, n)
     t = np.arange(n, dtype=np.float64) * step if t is None else t
-    ctx = _Ctx(signals, t)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        out: _Signal = DENSE.evaluate(formula, ctx)
+    out, at_samples = evaluate(formula, t, _NumpyOps(signals, t))
     batch = shape[:-1]
     if breakpoints:
         return out.b.copy(), np.array(np.broadcast_to(out.atoms[..., ::2], batch + out.b.shape))
-    return np.array(np.broadcast_to(out.at(t, 0.0), batch + (n,)), dtype=np.float64)
+    return np.array(np.broadcast_to(at_samples, batch + (n,)), dtype=np.float64)
+
+
+class _NumpyOps:
+    """:class:`Ops` of the NumPy backend (exact semantics)."""
+
+    def __init__(self, signals: Mapping[str, Any], time: np.ndarray) -> None:
+        self.signals = signals
+        self.time = time
+
+    def leaf(self, node: S.Formula) -> np.ndarray:
+        return np.asarray(sampled.robustness(node, self.signals, self.time), dtype=np.float64)
+
+    def take(self, values: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return values[..., idx]
+
+    def apply(self, op: S.Formula, time: np.ndarray | None, operands: dict[str, Any]) -> np.ndarray:
+        return sampled.robustness(op, operands, time)
 
 
 def _atom_index(b: np.ndarray, q: np.ndarray, eps: float) -> np.ndarray:
@@ -137,47 +205,37 @@ def _positions(b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _merge(ctx: _Ctx, *args: _Signal) -> tuple[np.ndarray, list[np.ndarray]]:
+def _merge(ctx: _Ctx, *args: Signal) -> tuple[np.ndarray, dict[str, Any]]:
+    """The union of the arguments' breakpoints, and each argument's atoms on it (``p``, ``q``)."""
     b = np.unique(np.concatenate([a.b for a in args]))
     pos = _positions(b)
-    return b, [a.at(pos, ctx.eps) for a in args]
+    return b, {name: ctx.at(a, pos) for name, a in zip("pq", args)}
 
 
-DENSE = Rules("dense-time NumPy backend")
+DENSE = Rules("dense-time backend")
 
 
 @DENSE.rule(*_POINTWISE_LEAVES, S.Derived, operands=False)
-def _leaf(ctx: _Ctx, node: S.Formula) -> _Signal:
+def _leaf(ctx: _Ctx, node: S.Formula) -> Signal:
     if isinstance(node, S.Derived):
         return DENSE.evaluate(node.expand(), ctx)
     # A predicate of held signals is held: its value on (t_k, t_k+1) is the one at t_k.
-    values = np.asarray(sampled.robustness(node, ctx.signals, ctx.time), dtype=np.float64)
-    return _Signal(ctx.time, np.repeat(values, 2, axis=-1)[..., :-1])
+    n = ctx.time.shape[0]
+    return Signal(ctx.time, ctx.ops.take(ctx.ops.leaf(node), np.arange(2 * n - 1) // 2))
 
 
-def _pointwise(fn):
-    def rule(ctx: _Ctx, node: S.Formula, *args: _Signal) -> _Signal:
-        b, atoms = _merge(ctx, *args)
-        return _Signal(b, fn(*atoms))
-
-    return rule
-
-
-DENSE.rule(S.Not)(_pointwise(np.negative))
-DENSE.rule(S.And)(_pointwise(np.minimum))
-DENSE.rule(S.Or)(_pointwise(np.maximum))
-DENSE.rule(S.Implies)(_pointwise(lambda a, b: np.maximum(-a, b)))
-DENSE.rule(S.Iff)(_pointwise(lambda a, b: np.minimum(np.maximum(-a, b), np.maximum(a, -b))))
-
-_P, _Q = S.Var("p"), S.Var("q")
-_ATOM_P = S.Compare(">", _P, S.Const(0.0))  # robustness p - 0 == p exactly
-_ATOM_Q = S.Compare(">", _Q, S.Const(0.0))
+@DENSE.rule(S.Not, S.And, S.Or, S.Implies, S.Iff)
+def _pointwise(ctx: _Ctx, node: S.Formula, *args: Signal) -> Signal:
+    b, operands = _merge(ctx, *args)
+    op = S.Not(ATOM_P) if isinstance(node, S.Not) else type(node)(ATOM_P, ATOM_Q)
+    return Signal(b, ctx.ops.apply(op, None, operands))
 
 
-def _window(ctx: _Ctx, node: S.Formula, *args: _Signal) -> _Signal:
+@DENSE.rule(S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)
+def _window(ctx: _Ctx, node: S.Formula, *args: Signal) -> Signal:
     iv = node.interval
     past = isinstance(node, (S.Historically, S.Once, S.Since))
-    b_in, atoms_in = _merge(ctx, *args)
+    b_in = np.unique(np.concatenate([a.b for a in args]))
     # Output breakpoints: where t + a or t + b (t - a, t - b) crosses an argument's breakpoint.
     shifts = [-iv.lo, -iv.hi] if not past else [iv.lo, iv.hi]
     cand = [b_in, ctx.time] + [b_in + d for d in shifts if math.isfinite(d)]
@@ -187,14 +245,15 @@ def _window(ctx: _Ctx, node: S.Formula, *args: _Signal) -> _Signal:
     ends = [out_pos - d for d in shifts if math.isfinite(d)]
     grid = np.concatenate([out_pos, _positions(b_in), *ends])
     grid = np.unique(grid[(grid >= ctx.t0) & (grid <= ctx.t1)])
-    idx = _atom_index(b_in, grid, ctx.eps)
-    values = {name: a[..., idx] for name, a in zip("pq", atoms_in)}
+    # Each grid point reads the merged atom it lies in (one gather per operand: indices compose).
+    in_pos, on_grid = _positions(b_in), _atom_index(b_in, grid, ctx.eps)
+    operands = {
+        name: ctx.ops.take(a.atoms, _atom_index(a.b, in_pos, ctx.eps)[on_grid])
+        for name, a in zip("pq", args)
+    }
     if isinstance(node, (S.Until, S.Since)):
-        op = type(node)(_ATOM_P, _ATOM_Q, iv)
+        op = type(node)(ATOM_P, ATOM_Q, iv)
     else:
-        op = type(node)(_ATOM_P, iv)
-    rho = sampled.robustness(op, values, grid)
-    return _Signal(b_out, rho[..., np.searchsorted(grid, out_pos)])
-
-
-DENSE.rule(S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since)(_window)
+        op = type(node)(ATOM_P, iv)
+    rho = ctx.ops.apply(op, grid, operands)
+    return Signal(b_out, ctx.ops.take(rho, np.searchsorted(grid, out_pos)))

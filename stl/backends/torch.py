@@ -22,6 +22,7 @@ doubling table (``stl.backends._torch_windows``); ``until`` and ``since`` never 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from stl import syntax as S
 from stl._functions import UNDEFINED, domain_message
 from stl._names import did_you_mean
 from stl.backends import _torch_windows as W
+from stl.backends import dense
 from stl.backends._dispatch import Rules
 from stl.backends._inputs import check_time, trace_shape, used_signals
 from stl.errors import STLError, TraceError
@@ -56,6 +58,7 @@ def robustness(
     dt: float | None = None,
     semantics: str = "exact",
     temperature: float | None = None,
+    interpolation: str = "samples",
 ) -> Tensor:
     """Robustness signal of ``formula`` on tensor ``signals``.
 
@@ -69,6 +72,8 @@ def robustness(
         semantics: ``"exact"``, ``"smooth"`` (sound lower bound), ``"lse"`` or ``"softmax"``.
         temperature: sharpness of the smooth semantics (default :data:`DEFAULT_TEMPERATURE`);
             larger is closer to exact. Ignored by ``"exact"``.
+        interpolation: ``"samples"`` or ``"previous"`` (signals held between samples, windows
+            of continuous time: :mod:`stl.backends.dense`; every semantics, on the dense grids).
 
     Returns:
         robustness of shape ``[..., T]`` (the broadcast shape of the signals), on their device and
@@ -92,8 +97,15 @@ def robustness(
         True
         >>> bool((robustness(phi, {"x": x}, dt=1.0, semantics="smooth") <= rho).all())
         True
+        >>> late = Always(Compare("<=", Var("x"), Const(3.0)), Interval(0.5, 1.0))
+        >>> robustness(late, {"x": x}, [0.0, 2.0, 3.0]).tolist()  # no sample in [0.5, 1]
+        [inf, -1.0, inf]
+        >>> robustness(late, {"x": x}, [0.0, 2.0, 3.0], interpolation="previous").tolist()
+        [2.0, -1.0, inf]
     """
     ctx = _context(formula, signals, time, dt, semantics, temperature)
+    if _dense(interpolation):
+        return _dense_robustness(formula, ctx)
     lo, _ = RULES.evaluate(formula, ctx, ctx.memo)
     return lo
 
@@ -106,6 +118,7 @@ def sliding_robustness(
     dt: float,
     semantics: str = "exact",
     temperature: float | None = None,
+    interpolation: str = "samples",
 ) -> Tensor:
     """Robustness at time 0 of ``formula`` on every sub-trace of ``window`` samples.
 
@@ -120,6 +133,7 @@ def sliding_robustness(
         dt: sampling period.
         semantics: as in :func:`robustness`.
         temperature: as in :func:`robustness`.
+        interpolation: as in :func:`robustness`.
 
     Returns:
         tensor of shape ``[..., T - window + 1]``.
@@ -147,6 +161,8 @@ def sliding_robustness(
         raise TraceError(f"window must be between 1 and the trace length {T}, got {window}")
     unfolded = {name: x.unfold(-1, int(window), 1) for name, x in tensors.items()}
     ctx = _context(formula, unfolded, None, dt, semantics, temperature)
+    if _dense(interpolation):
+        return _dense_robustness(formula, ctx)[..., 0]
     return FIRST.evaluate(formula, ctx)[0][..., 0]
 
 
@@ -529,6 +545,54 @@ def _until(phi: Pair, psi: Pair, win: W.Window, ctx: _Context) -> Pair:
     up_pre = soft_prefix(phi[1]) + torch.log(n_pre) / t
     up = _smooth_max2(up_pre, core(phi[1], psi[1], delta), t, -1.0) + math.log(2.0) / t
     return lo, up
+
+
+# ---------------------------------------------------------------------------------------------
+# Dense time: the geometry of stl.backends.dense, the values and rules of this backend
+# ---------------------------------------------------------------------------------------------
+
+
+def _dense(interpolation: str) -> bool:
+    if interpolation == "samples":
+        return False
+    if interpolation != "previous":
+        raise STLError(
+            f"interpolation must be 'samples' or 'previous' in the torch backend, got "
+            f"{interpolation!r}"
+        )
+    return True
+
+
+class _DenseOps:
+    """:class:`stl.backends.dense.Ops` on (lower, upper) pairs: each grid gets its own context
+    (shape, time stamps, windows) and the placeholder operands come in through the memo."""
+
+    def __init__(self, ctx: _Context, time: np.ndarray) -> None:
+        self.ctx = ctx
+        self.time = time
+
+    def leaf(self, node: S.Formula) -> Pair:
+        return RULES.evaluate(node, self.ctx, self.ctx.memo)
+
+    def take(self, p: Pair, idx: np.ndarray) -> Pair:
+        index = torch.as_tensor(idx, dtype=torch.long).to(p[0].device)
+        return _map_pair(p, lambda x: x.index_select(-1, index))
+
+    def apply(self, op: S.Formula, time: np.ndarray | None, operands: dict[str, Pair]) -> Pair:
+        n = next(iter(operands.values()))[0].shape[-1]
+        memo = {dense.ATOM_P: operands["p"]}
+        if "q" in operands:
+            memo[dense.ATOM_Q] = operands["q"]
+        grid = dataclasses.replace(
+            self.ctx, shape=(*self.ctx.shape[:-1], n), time=time, dt=1.0, windows={}, memo=memo
+        )
+        return RULES.evaluate(op, grid, memo)
+
+
+def _dense_robustness(formula: S.Formula, ctx: _Context) -> Tensor:
+    time = ctx.time if ctx.time is not None else np.arange(ctx.T, dtype=np.float64) * ctx.dt
+    _, (lo, _) = dense.evaluate(formula, time, _DenseOps(ctx, time))
+    return lo
 
 
 # Only sample 0 of the root is needed by sliding_robustness: the top temporal operators reduce one

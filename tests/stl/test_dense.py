@@ -1,4 +1,5 @@
-"""Dense time (signals held between samples): the NumPy backend against a fine-grid reference."""
+"""Dense time (signals held between samples): both backends against a fine-grid reference,
+rtamt and each other."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from stl import parse
 from stl import syntax as S
@@ -89,10 +91,95 @@ def test_entry_points(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_torch_tensors_are_refused():
-    torch = pytest.importorskip("torch")
-    with pytest.raises(STLError, match="NumPy arrays only"):
-        parse("G[0,1](x > 0)").robustness({"x": torch.zeros(3)}, interpolation="previous")
+# ---------------------------------------------------------------------------------------------
+# The torch backend: the same geometry, its own values and rules
+# ---------------------------------------------------------------------------------------------
+
+
+def _tensors(signals, **kw):
+    import torch
+
+    return {k: torch.tensor(v, dtype=torch.float64, **kw) for k, v in signals.items()}
+
+
+@SETTINGS
+@given(formulas(max_leaves=5, equality=True), traces(max_len=9, uniform=False))
+def test_torch_exact_equals_numpy_dense(phi, trace):
+    signals, time = trace
+    got = phi.robustness(_tensors(signals), time, interpolation="previous")
+    np.testing.assert_array_equal(got.numpy(), dense.robustness(phi, signals, time), err_msg=str(phi))
+
+
+@SETTINGS
+@given(formulas(max_leaves=5), traces(max_len=9, uniform=False),
+       st.sampled_from(["smooth", "lse", "softmax"]))
+def test_torch_smooth_dense_is_finite_and_sound(phi, trace, semantics):
+    """Infinite values are exact, gradients finite, and ``smooth`` a lower bound, as sampled."""
+    import torch
+
+    signals, time = trace
+    want = dense.robustness(phi, signals, time)
+    ts = _tensors(signals, requires_grad=True)
+    rho = phi.robustness(ts, time, semantics=semantics, temperature=3.0, interpolation="previous")
+    got = rho.detach().numpy()
+    assert np.array_equal(np.isinf(got), np.isinf(want)) and not np.isnan(got).any()
+    assert (got[np.isinf(want)] == want[np.isinf(want)]).all()
+    if semantics == "smooth":
+        assert (got <= want + 1e-9).all(), str(phi)
+    if rho.requires_grad:
+        rho.sum().backward()
+        assert all(t.grad is None or torch.isfinite(t.grad).all() for t in ts.values())
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@given(formulas(max_leaves=4, constants=False), st.integers(0, 2**32 - 1),
+       st.sampled_from(["exact", "smooth", "lse", "softmax"]))
+def test_torch_dense_gradcheck(phi, seed, semantics):
+    # Continuous random values (no ties) on non-uniform time: the windows hold pieces that start
+    # before them, which the sampled semantics would not read.
+    import torch
+
+    names = phi.signals
+    if not names:
+        return
+    rng = np.random.default_rng(seed)
+    time = np.cumsum(rng.uniform(0.3, 1.2, size=7))
+    x0 = torch.tensor(rng.normal(size=(len(names), 7)), requires_grad=True)
+
+    def fn(x):
+        rho = phi.robustness(dict(zip(names, x)), time, semantics=semantics, temperature=2.0,
+                             interpolation="previous")
+        return torch.where(torch.isfinite(rho), rho, 0.0)
+
+    assert torch.autograd.gradcheck(fn, (x0,), eps=1e-6, atol=1e-5)
+
+
+def test_torch_dense_batched_and_held_pieces_get_the_gradient():
+    import torch
+
+    phi = parse("F[1,2](x > 0)")
+    x = torch.tensor([[1.0, -1.0, 3.0, -2.0], [0.0, 2.0, -1.0, 0.5]], requires_grad=True)
+    t = [0.0, 5.0, 10.0, 15.0]
+    rho = phi.robustness({"x": x}, t, interpolation="previous")
+    assert rho.tolist() == [[1.0, -1.0, 3.0, -math.inf], [0.0, 2.0, -1.0, -math.inf]]
+    rho[0, 0].backward()  # the window [1, 2] lies in the piece held from sample 0
+    assert x.grad.tolist() == [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+    with pytest.raises(STLError, match="counts samples"):
+        parse("next(x > 0)").robustness({"x": x}, t, interpolation="previous")
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
+@given(formulas(max_leaves=4), traces(min_len=4, max_len=10, uniform=True), st.integers(1, 4))
+def test_torch_dense_sliding_equals_each_sub_trace(phi, trace, w):
+    from stl.backends import torch as tb
+
+    signals, _ = trace
+    n = len(signals["x"])
+    w = min(w, n)
+    got = tb.sliding_robustness(phi, _tensors(signals), w, dt=0.5, interpolation="previous")
+    want = [dense.robustness(phi, {k: v[s : s + w] for k, v in signals.items()}, dt=0.5)[0]
+            for s in range(n - w + 1)]
+    np.testing.assert_array_equal(got.numpy(), np.array(want), err_msg=str(phi))
 
 
 def _scaled(node, k: float):
