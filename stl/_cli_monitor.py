@@ -76,7 +76,7 @@ def run(
         raise TraceError("--idle needs --follow")
     if args.follow and args.trace == "-":
         raise TraceError("--follow needs a file name, not - (a pipe is followed anyway)")
-    reports = [_Requirement(name, formula) for name, formula in requirements]
+    reports = [_Requirement(name, formula, args.interpolation) for name, formula in requirements]
     out = _Printer(args.json)
     with _open(args.trace) as (source, stream):
         lines = _lines(stream, follow=args.follow, idle=args.idle)
@@ -185,10 +185,10 @@ def _header(lines: Iterator[tuple[int, bytes]], source: str) -> tuple[int, bytes
 class _Requirement:
     """One requirement's monitor and what has been reported about it."""
 
-    def __init__(self, name: str, formula: Formula) -> None:
+    def __init__(self, name: str, formula: Formula, interpolation: str) -> None:
         self.name = name
         self.formula = formula
-        self.monitor = Monitor(formula)
+        self.monitor = Monitor(formula, interpolation=interpolation)
         self.robustness: float | None = None  # at the first sample, once final
         self.decided_at: float | None = None
         self.at_end = False

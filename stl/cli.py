@@ -56,6 +56,7 @@ from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, ascii_float, guarded, positive_
 from stl._names import KEYWORDS, check_signals, did_you_mean
 from stl._output import atomic_write, check_output
 from stl._output import short as _num
+from stl.backends import INTERPOLATIONS
 from stl.errors import SpecError, STLError, UnknownNameError, printable
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -188,9 +189,12 @@ def _build_parser() -> argparse.ArgumentParser:
     add_spec(check)
     check.add_argument("trace", metavar="TRACE",
                        help="CSV file with a header row (or - for stdin), Parquet or Feather file")
-    check.add_argument("--interpolation", choices=("samples", "previous"), default="samples",
+    def add_interpolation(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--interpolation", choices=INTERPOLATIONS, default="samples",
                        help="read signals between samples not at all (samples, the default) or "
                        "held until the next sample (previous: dense time, docs/semantics.md)")
+
+    add_interpolation(check)
     check.add_argument("--format", choices=("csv", "parquet", "feather"), default=None,
                        help="trace format (default: from the extension: .parquet/.pq, "
                        ".feather/.arrow/.ipc, anything else CSV); Parquet and Feather need "
@@ -217,6 +221,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     add_spec(monitor)
     _cli_monitor.add_arguments(monitor)
+    add_interpolation(monitor)
     add_params(monitor)
     monitor.set_defaults(func=_cmd_monitor)
 

@@ -39,6 +39,7 @@ from stl import syntax as S
 from stl._functions import apply_scalar
 from stl._names import check_signals
 from stl.backends._windows import time_tolerance
+from stl.backends.dense import refuse_sample_operators
 from stl.errors import STLError, TraceError
 
 __all__ = ["Chunk", "Monitor", "Prepared"]
@@ -109,9 +110,13 @@ class Monitor:
         formula: the formula to monitor; every future operator must have a bounded interval.
         dt: a uniform sampling period; then :meth:`update` may be given ``time=None`` and the
             time stamps are ``k * dt`` (``k`` the sample number), as offline with ``dt``.
+        interpolation: ``"samples"`` (the default) or ``"previous"``: signals held between
+            samples, as offline with ``interpolation="previous"`` (``docs/semantics.md``, "Dense
+            time"), for formulas without nested temporal operators (``docs/online.md``).
 
     Raises:
-        STLError: ``formula`` has an unbounded future operator (named, with its position).
+        STLError: ``formula`` has an unbounded future operator (named, with its position); with
+            ``"previous"``, a sample operator or a temporal operator inside another.
 
     Example:
         >>> from stl import parse
@@ -120,19 +125,35 @@ class Monitor:
         [0, 0, 0, 1]
         >>> mon.finish().robustness.tolist()
         [-1.0, -1.0, -1.0]
+        >>> held = Monitor(parse("F[1, 2](x > 0)"), interpolation="previous")
+        >>> held.update([0, 5, 10, 15], {"x": [1, -1, 3, -2]}).pairs()
+        [(0.0, 1.0), (5.0, -1.0), (10.0, 3.0)]
     """
 
-    def __init__(self, formula: S.Formula, *, dt: float | None = None) -> None:
+    def __init__(
+        self, formula: S.Formula, *, dt: float | None = None, interpolation: str = "samples"
+    ) -> None:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
+        if interpolation not in ("samples", "previous"):
+            raise STLError(
+                f"interpolation must be 'samples' or 'previous' for online monitoring, got "
+                f"{interpolation!r}"
+            )
+        self._held = interpolation == "previous"
+        if self._held:
+            refuse_sample_operators(formula)
         core = _expand(formula)
         _refuse_unbounded(core)
+        if self._held:
+            _refuse_nested(core)
         if dt is not None:
             dt = float(dt)
             if not (math.isfinite(dt) and dt > 0):
                 raise TraceError(f"dt must be a positive number, got {dt!r}")
         self.formula = formula
         self.dt = dt
+        self.interpolation = interpolation
         self._signals = formula.signals
         self._clock = _Clock()
         self._leaves: list[_Leaf] = []
@@ -153,11 +174,15 @@ class Monitor:
         if isinstance(node, (S.Always, S.Eventually, S.Historically, S.Once)):
             is_min = isinstance(node, (S.Always, S.Historically))
             past = isinstance(node, (S.Historically, S.Once))
-            built = _Window(clock, self._build(node.arg), node.interval, past, is_min)
+            bounds = _Bounds(clock, node.interval, past, self._held)
+            built = _Window(clock, self._build(node.arg), bounds, is_min, node.interval.is_unbounded)
         elif isinstance(node, S.Until):
-            built = _Until(clock, self._build(node.left), self._build(node.right), node.interval)
+            bounds = _Bounds(clock, node.interval, False, self._held)
+            built = _Until(clock, self._build(node.left), self._build(node.right), bounds)
         elif isinstance(node, S.Since):
-            built = _Since(clock, self._build(node.left), self._build(node.right), node.interval)
+            bounds = _Bounds(clock, node.interval, True, self._held)
+            built = _Since(clock, self._build(node.left), self._build(node.right), bounds,
+                           node.interval.is_unbounded)
         elif isinstance(node, (S.Prev, S.Next)):
             built = _Step(clock, self._build(node.arg), 1 if isinstance(node, S.Next) else -1)
         elif isinstance(node, S.Not):
@@ -321,6 +346,20 @@ def _refuse_unbounded(formula: S.Formula) -> None:
                 f"in '{node}'{where} is final only when the stream ends (bound its interval, "
                 "or evaluate the whole trace offline)"
             )
+
+
+def _refuse_nested(formula: S.Formula) -> None:
+    for node in formula.walk():
+        if isinstance(node, _TEMPORAL):
+            for kid in node.children():
+                inner = next((n for n in kid.walk() if isinstance(n, _TEMPORAL)), None)
+                if inner is not None:
+                    raise STLError(
+                        f"online monitoring with interpolation='previous' reads the signals "
+                        f"held between samples only under one temporal operator: '{inner}' is "
+                        f"inside '{node}' (evaluate the trace offline, or use "
+                        "interpolation='samples')"
+                    )
 
 
 def _length(signals: Mapping[str, Any], used: tuple[str, ...]) -> int:
@@ -659,10 +698,15 @@ class _Bounds:
     The future window of ``i`` holds ``j >= i`` with ``t[j] >= (t[i] + a) - eps`` and
     ``t[j] <= (t[i] + b) + eps``; the past one ``j <= i`` with ``t[j] >= (t[i] - b) - eps`` and
     ``t[j] <= (t[i] - a) + eps``. Both ends only move forward.
+
+    ``held`` (signals held between samples, of a temporal operator over pointwise operands):
+    a window whose earlier end lies inside a piece ``(t[k], t[k+1])``, not within ``eps`` of a
+    sample, also holds sample ``k``, whose value that piece holds (``docs/online.md``).
     """
 
-    def __init__(self, clock: _Clock, interval: S.Interval, past: bool) -> None:
+    def __init__(self, clock: _Clock, interval: S.Interval, past: bool, held: bool = False) -> None:
         self.clock = clock
+        self.held = held
         self.a = interval.lo
         self.b = interval.hi
         self.past = past
@@ -688,6 +732,9 @@ class _Bounds:
                     lo += 1
                 if lo > 0:
                     clock.note_gap(t[lo - 1 - base], low)
+                    if self.held and t[lo - base] > low + eps:
+                        clock.note_gap(t[lo - base], low)
+                        lo -= 1
             high = ti - self.a
             target = high + eps
             if hi < lo - 1:
@@ -722,6 +769,9 @@ class _Bounds:
             return False
         if lo > i:
             clock.note_gap(t[lo - 1 - base], low)
+            if self.held and lo < n and t[lo - base] > low + eps:
+                clock.note_gap(t[lo - base], low)
+                lo -= 1
         if hi + 1 < n:
             clock.note_gap(t[hi + 1 - base], high)
         self.lo, self.hi = lo, hi
@@ -772,11 +822,11 @@ class _MinDeque:
 class _Window(_Node):
     """``G F H O``: a monotone deque over the window of each sample."""
 
-    def __init__(self, clock: _Clock, child: _Node, interval: S.Interval, past: bool, is_min: bool) -> None:
+    def __init__(self, clock: _Clock, child: _Node, bounds: _Bounds, is_min: bool, unbounded: bool) -> None:
         super().__init__()
         self.child = child
-        self.bounds = _Bounds(clock, interval, past)
-        self.dq = _MinDeque(is_min, keep_first=past and interval.is_unbounded)
+        self.bounds = bounds
+        self.dq = _MinDeque(is_min, keep_first=bounds.past and unbounded)
         self.nxt = 0  # next child sample to push
         self.clock = clock
 
@@ -871,11 +921,11 @@ class _ClampQueue:
 class _Until(_Node):
     """``p U[a,b] q`` at ``i`` = ``min(min p[i .. lo-1], (f_lo o ... o f_hi)(-inf))``."""
 
-    def __init__(self, clock: _Clock, left: _Node, right: _Node, interval: S.Interval) -> None:
+    def __init__(self, clock: _Clock, left: _Node, right: _Node, bounds: _Bounds) -> None:
         super().__init__()
         self.clock = clock
         self.left, self.right = left, right
-        self.bounds = _Bounds(clock, interval, past=False)
+        self.bounds = bounds
         self.before = _MinDeque(is_min=True)
         self.maps = _ClampQueue(newest_inside=True)
         self.nxt_before = 0
@@ -921,13 +971,13 @@ class _Until(_Node):
 class _Since(_Node):
     """``p S[a,b] q`` at ``i`` = ``min(min p[hi+1 .. i], (f_hi o ... o f_lo)(-inf))``."""
 
-    def __init__(self, clock: _Clock, left: _Node, right: _Node, interval: S.Interval) -> None:
+    def __init__(self, clock: _Clock, left: _Node, right: _Node, bounds: _Bounds, unbounded: bool) -> None:
         super().__init__()
         self.clock = clock
         self.left, self.right = left, right
-        self.bounds = _Bounds(clock, interval, past=True)
+        self.bounds = bounds
         self.after = _MinDeque(is_min=True)
-        self.maps = _ClampQueue(newest_inside=False, keep_all=not interval.is_unbounded)
+        self.maps = _ClampQueue(newest_inside=False, keep_all=not unbounded)
         self.nxt_after = 0
         self.nxt_maps = 0
 

@@ -128,7 +128,8 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
     return status, out, err
 
 
-def test_same_verdicts_as_check(capsys, tmp_path):
+@pytest.mark.parametrize("interpolation", ["samples", "previous"])
+def test_same_verdicts_as_check(capsys, tmp_path, interpolation):
     rng = np.random.default_rng(3)
     n = 2500  # more than one block of rows from a regular file
     t = np.cumsum(rng.uniform(0.05, 0.2, n))
@@ -137,9 +138,10 @@ def test_same_verdicts_as_check(capsys, tmp_path):
     csv.write_text("time,x,y\n" + "".join(f"{a!r},{b!r},{-b!r}\n" for a, b in zip(t.tolist(), x.tolist())))
     spec = tmp_path / "s.stl"
     spec.write_text("require a: G[0, 3](x < 2)\nrequire b: H[0, 1](y > -1) | F[1, 2](x > 0)\n")
-    status, out, _ = _run(capsys, "check", str(spec), str(csv), "--json")
+    flag = ("--interpolation", interpolation)
+    status, out, _ = _run(capsys, "check", str(spec), str(csv), "--json", *flag)
     expected = json.loads(out)
-    status2, out2, _ = _run(capsys, "monitor", str(spec), str(csv), "--json")
+    status2, out2, _ = _run(capsys, "monitor", str(spec), str(csv), "--json", *flag)
     end = json.loads(out2.splitlines()[-1])
     assert status2 == status
     for want, got in zip(expected["requirements"], end["requirements"]):
@@ -192,6 +194,7 @@ def test_nan_robustness_row_is_refused_by_every_requirement(capsys, tmp_path):
         (["G[0,1](z <= 3)"], "unknown signal 'z'"),
         (["G[0,1](x <= 3)", "--time-column", "t"], "no column named 't'"),
         (["G[0,1](x <= 3)", "--idle", "2"], "--idle needs --follow"),
+        (["G[0,1](F[0,1](x <= 3))", "--interpolation", "previous"], "is inside 'G[0, 1]"),
     ],
 )
 def test_bad_usage(capsys, tmp_path, argv, message):

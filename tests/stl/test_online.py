@@ -14,7 +14,7 @@ from stl import parse
 from stl import syntax as S
 from stl.errors import STLError, TraceError, UnknownNameError
 from stl.online import Monitor
-from tests.stl.strategies import formulas, traces
+from tests.stl.strategies import formulas, intervals, predicates, traces
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -31,9 +31,9 @@ def bounded(node: S.Node) -> S.Node:
     return dataclasses.replace(node, **changes) if changes else node
 
 
-def run_online(phi: S.Formula, signals, time, sizes) -> tuple[np.ndarray, np.ndarray]:
+def run_online(phi: S.Formula, signals, time, sizes, **kw) -> tuple[np.ndarray, np.ndarray]:
     """Feed the trace in blocks of the given sizes (cycled); return all (time, robustness)."""
-    mon = Monitor(phi)
+    mon = Monitor(phi, **kw)
     stamps, values = [], []
     k, n, s = 0, len(time), 0
     while k < n:
@@ -183,3 +183,60 @@ def test_tolerance_growing_past_a_decided_boundary_is_refused():
     assert mon.update(time[:3], {"x": x[:3]}).pairs() == [(0.0, 1.0)]
     with pytest.raises(TraceError, match="within the window tolerance"):
         mon.update(time[3], {"x": x[3]})
+
+
+# ---------------------------------------------------------------------------------------------
+# Signals held between samples (interpolation="previous")
+# ---------------------------------------------------------------------------------------------
+
+_CONNECTIVES = (S.Not, S.And, S.Or, S.Implies, S.Iff)
+
+
+def _pointwise(inner):
+    return st.one_of(st.builds(S.Not, inner), *[st.builds(c, inner, inner) for c in _CONNECTIVES[1:]])
+
+
+def flat_formulas(max_leaves: int = 5) -> st.SearchStrategy[S.Formula]:
+    """Boolean combinations of temporal operators over formulas without temporal operators."""
+    inner = st.recursive(st.one_of(predicates(), st.sampled_from([S.TrueF(), S.FalseF()])),
+                         _pointwise, max_leaves=3)
+    unary = [S.Always, S.Eventually, S.Historically, S.Once]
+    temporal = st.one_of(
+        *[st.builds(op, inner, intervals()) for op in unary],
+        *[st.builds(op, inner, inner, intervals()) for op in (S.Until, S.Since)],
+    )
+    return st.recursive(st.one_of(temporal, inner), _pointwise, max_leaves=max_leaves)
+
+
+@st.composite
+def held_traces(draw):
+    """The shared traces, or time stamps with arbitrary spacing (window ends inside pieces)."""
+    signals, time = draw(traces(max_len=25))
+    if draw(st.booleans()):
+        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+        time = np.cumsum(rng.uniform(0.05, 1.5, size=len(time)))
+    return signals, time
+
+
+@SETTINGS
+@given(flat_formulas(), held_traces(), st.lists(st.integers(1, 7), min_size=1, max_size=6))
+def test_held_online_equals_offline_dense(phi, trace, sizes):
+    phi = bounded(phi)
+    signals, time = trace
+    stamps, online = run_online(phi, signals, time, sizes, interpolation="previous")
+    np.testing.assert_array_equal(stamps, time)
+    offline = phi.robustness(signals, time, interpolation="previous")
+    np.testing.assert_array_equal(online, offline, err_msg=str(phi))
+
+
+def test_held_worked_example_and_refusals():
+    mon = Monitor(parse("F[1,2](x > 0)"), interpolation="previous")
+    chunk = mon.update([0.0, 5.0, 10.0, 15.0], {"x": [1.0, -1.0, 3.0, -2.0]})
+    assert chunk.pairs() + mon.finish().pairs() == [(0.0, 1.0), (5.0, -1.0), (10.0, 3.0),
+                                                    (15.0, -math.inf)]
+    with pytest.raises(STLError, match="'F.*' is inside 'G"):
+        Monitor(parse("G[0,1](F[0,1](x > 0))"), interpolation="previous")
+    with pytest.raises(STLError, match="counts samples"):
+        Monitor(parse("prev(x > 0)"), interpolation="previous")
+    with pytest.raises(STLError, match="'samples' or 'previous'"):
+        Monitor(parse("x > 0"), interpolation="linear")
