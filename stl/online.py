@@ -780,6 +780,8 @@ class _Bounds:
 
     def oldest(self) -> int:
         """The oldest sample whose time stamp a later call may read."""
+        if self.past and math.isinf(self.b):  # no lower end to scan
+            return max(0, self.hi + 1)
         return max(0, min(self.lo - 1, self.hi + 1))
 
 
@@ -851,7 +853,8 @@ class _Window(_Node):
             dq.evict(lo)
             out.append(dq.best())
             i += 1
-        child.drop(min(self.nxt, self.bounds.lo))
+        # A window from the start of the stream (H, O[a, inf]) keeps only its deque's best.
+        child.drop(self.nxt if self.dq.keep_first else min(self.nxt, self.bounds.lo))
 
     def oldest_time(self) -> int:
         return min(self.count, self.bounds.oldest())
@@ -1011,8 +1014,14 @@ class _Since(_Node):
             window = maps.value()
             out.append(tail if tail < window else window)
             i += 1
-        p.drop(min(self.nxt_after, self.nxt_maps))
-        q.drop(min(self.nxt_maps, self.bounds.lo))
+        # Bounded: the window's p and q stay readable (intervals()); unbounded: only the
+        # running composition of the maps is kept.
+        if self.maps.keep_all:
+            p.drop(min(self.nxt_after, self.nxt_maps, self.bounds.lo))
+            q.drop(min(self.nxt_maps, self.bounds.lo))
+        else:
+            p.drop(min(self.nxt_after, self.nxt_maps))
+            q.drop(self.nxt_maps)
 
     def oldest_time(self) -> int:
         return min(self.count, self.bounds.oldest())

@@ -112,7 +112,9 @@ def test_dt_matches_offline_dt():
 
 
 def test_memory_stays_bounded_on_a_long_stream():
-    mon = Monitor(parse("G[0,100](x <= 3 & x >= -3) | (x > 0) S[0, 20] (x < 1)"))
+    # Unbounded past operators too: they keep a running best, not the stream.
+    mon = Monitor(parse("G[0,100](x <= 3 & x >= -3) | (x > 0) S[0, 20] (x < 1) | H(x > -9)"
+                        " | (x > 1) S (x < 2) | O[2, inf](x > 5)"))
     rng = np.random.default_rng(0)
     for k in range(30):
         t = np.arange(k * 1000, (k + 1) * 1000, dtype=float)
