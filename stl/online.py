@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from bisect import bisect_left, bisect_right
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
@@ -42,7 +43,7 @@ from stl.backends._windows import time_tolerance
 from stl.backends.dense import refuse_sample_operators
 from stl.errors import STLError, TraceError
 
-__all__ = ["Chunk", "Monitor", "Prepared"]
+__all__ = ["Chunk", "Intervals", "Monitor", "Prepared"]
 
 _INF = math.inf
 _TEMPORAL = (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since, S.Prev, S.Next)
@@ -53,7 +54,8 @@ class Chunk:
     """Robustness values that became final in one call, in time order.
 
     ``time`` and ``robustness`` are ``float64`` arrays (built on first access); ``pairs()`` gives
-    ``(time, robustness)`` tuples; ``len()`` counts the values.
+    ``(time, robustness)`` tuples; ``len()`` counts the values. ``pending`` holds the intervals
+    of the values not final yet when the monitor was built with ``intervals=True``.
 
     Example:
         >>> c = Chunk([0.0, 1.0], [2.0, -1.0])
@@ -61,11 +63,13 @@ class Chunk:
         (2, [2.0, -1.0], [(0.0, 2.0), (1.0, -1.0)])
     """
 
-    __slots__ = ("_t", "_v")
+    __slots__ = ("_t", "_v", "pending")
 
     def __init__(self, time: list[float], values: list[float]) -> None:
         self._t = time
         self._v = values
+        self.pending: Intervals | None = None
+        """With ``Monitor(..., intervals=True)``: :meth:`Monitor.intervals` after this call."""
 
     @property
     def time(self) -> np.ndarray:
@@ -91,6 +95,48 @@ class Chunk:
         return f"Chunk({self.pairs()!r})"
 
 
+class Intervals:
+    """For every sample not final yet, the interval of robustness values still possible.
+
+    ``time``, ``lower`` and ``upper`` are ``float64`` arrays, oldest sample first; the final value
+    of each sample lies in ``[lower, upper]`` whatever the samples still to come (the bounds may
+    be infinite). ``violated`` / ``satisfied`` mark the samples whose verdict is already certain
+    (``upper < 0`` / ``lower >= 0``); ``triples()`` gives ``(time, lower, upper)`` tuples.
+
+    Example:
+        >>> iv = Intervals([2.0, 3.0], [-math.inf, -math.inf], [-1.0, 2.0])
+        >>> iv.violated.tolist(), iv.triples()
+        ([True, False], [(2.0, -inf, -1.0), (3.0, -inf, 2.0)])
+    """
+
+    __slots__ = ("lower", "time", "upper")
+
+    def __init__(self, time: list[float], lower: list[float], upper: list[float]) -> None:
+        self.time = np.array(time, dtype=np.float64)
+        self.lower = np.array(lower, dtype=np.float64)
+        self.upper = np.array(upper, dtype=np.float64)
+
+    @property
+    def violated(self) -> np.ndarray:
+        """True where the final robustness is certain to be negative."""
+        return self.upper < 0
+
+    @property
+    def satisfied(self) -> np.ndarray:
+        """True where the final robustness is certain to be ``>= 0``."""
+        return self.lower >= 0
+
+    def triples(self) -> list[tuple[float, float, float]]:
+        """``[(time, lower, upper), ...]``."""
+        return list(zip(self.time.tolist(), self.lower.tolist(), self.upper.tolist()))
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def __repr__(self) -> str:
+        return f"Intervals({self.triples()!r})"
+
+
 class Prepared:
     """A block checked by :meth:`Monitor.prepare`, to be fed with :meth:`Monitor.commit`."""
 
@@ -113,6 +159,8 @@ class Monitor:
         interpolation: ``"samples"`` (the default) or ``"previous"``: signals held between
             samples, as offline with ``interpolation="previous"`` (``docs/semantics.md``, "Dense
             time"), for formulas without nested temporal operators (``docs/online.md``).
+        intervals: attach to every chunk :meth:`update` returns the intervals of the values
+            not final yet (``chunk.pending``, see :meth:`intervals`).
 
     Raises:
         STLError: ``formula`` has an unbounded future operator (named, with its position); with
@@ -131,7 +179,12 @@ class Monitor:
     """
 
     def __init__(
-        self, formula: S.Formula, *, dt: float | None = None, interpolation: str = "samples"
+        self,
+        formula: S.Formula,
+        *,
+        dt: float | None = None,
+        interpolation: str = "samples",
+        intervals: bool = False,
     ) -> None:
         if not isinstance(formula, S.Formula):
             raise TypeError(f"expected a Formula, got {type(formula).__name__}")
@@ -154,6 +207,7 @@ class Monitor:
         self.formula = formula
         self.dt = dt
         self.interpolation = interpolation
+        self.with_intervals = intervals
         self._signals = formula.signals
         self._clock = _Clock()
         self._leaves: list[_Leaf] = []
@@ -238,12 +292,43 @@ class Monitor:
             raise STLError("commit() takes the result of this monitor's last prepare()")
         times = prepared.times
         if not times:
-            return Chunk([], [])
+            chunk = Chunk([], [])
+            if self.with_intervals:
+                chunk.pending = self.intervals()
+            return chunk
         n = len(times)
         self._clock.append(times)
         for leaf, out in zip(self._leaves, prepared.values):
             leaf.feed(out, n)
-        return self._advance(False)
+        chunk = self._advance(False)
+        if self.with_intervals:
+            chunk.pending = self.intervals()
+        return chunk
+
+    def intervals(self) -> Intervals:
+        """For every sample not final yet, the interval of values still possible (RoSI).
+
+        The bounds assume nothing of the samples to come: each may hold any values, arrive at
+        any later time, or never arrive (the stream may end). So the final value of each sample
+        lies in its interval, and the intervals of a sample only shrink as samples arrive. A
+        violation is certain as soon as an upper bound is negative. Cost: the pending samples
+        times their windows, per call (``docs/online.md``, "Intervals").
+
+        Example:
+            >>> from stl import parse
+            >>> mon = Monitor(parse("G[0, 10](x <= 3)"))
+            >>> len(mon.update([0, 1, 2], {"x": [1, 5, 2]}))
+            0
+            >>> mon.intervals().triples()  # x = 5 at t = 1 decides t = 0 and t = 1
+            [(0.0, -inf, -2.0), (1.0, -inf, -2.0), (2.0, -inf, 1.0)]
+        """
+        clock = self._clock
+        n = clock.count
+        if self._finished:
+            return Intervals([], [], [])
+        lower, upper = self._root.pending(n)
+        start = self._root.count
+        return Intervals(clock.t[start - clock.base : n - clock.base], lower, upper)
 
     def finish(self) -> Chunk:
         """Close the stream: return every remaining value, on windows clipped at the last sample.
@@ -535,6 +620,33 @@ _BOOL2: dict[type, Callable[[float, float], float]] = {
     S.And: _min2, S.Or: _max2, S.Implies: _implies, S.Iff: _iff,
 }
 
+Bounds = tuple[float, float]
+
+
+def _not_bounds(a: Bounds) -> Bounds:
+    return -a[1], -a[0]
+
+
+def _implies_bounds(a: Bounds, b: Bounds) -> Bounds:
+    return _max2(-a[1], b[0]), _max2(-a[0], b[1])
+
+
+def _iff_bounds(a: Bounds, b: Bounds) -> Bounds:
+    # min(max(-a, b), max(a, -b)): each part is monotone in each operand.
+    return (_min2(_max2(-a[1], b[0]), _max2(a[0], -b[1])),
+            _min2(_max2(-a[0], b[1]), _max2(a[1], -b[0])))
+
+
+# The connectives on intervals of possible values (interval arithmetic: each is monotone).
+_INTERVAL: dict[Callable[..., float], Callable[..., Bounds]] = {
+    _neg1: _not_bounds,
+    _min2: lambda a, b: (_min2(a[0], b[0]), _min2(a[1], b[1])),
+    _max2: lambda a, b: (_max2(a[0], b[0]), _max2(a[1], b[1])),
+    _implies: _implies_bounds,
+    _iff: _iff_bounds,
+}
+_UNKNOWN: Bounds = (-_INF, _INF)
+
 
 def _expr_column(e: S.Expr) -> Column:
     if isinstance(e, S.Const):
@@ -633,6 +745,25 @@ class _Node:
         """The oldest sample whose time stamp this node may still read."""
         return self.count
 
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        """Bounds ``(lower, upper)`` of the values not final yet, samples ``count .. n-1``,
+        whatever the samples still to come (``docs/online.md``, "Intervals")."""
+        return [], []
+
+    def bounds_reader(self, n: int) -> Callable[[int], tuple[float, float]]:
+        """``j -> (lower, upper)`` for any arrived sample ``j`` this node's parent still reads:
+        the final value twice, or the bounds of :meth:`pending`."""
+        low, up = self.pending(n)
+        buf, base, count = self.buf, self.base, self.count
+
+        def at(j: int) -> tuple[float, float]:
+            if j < count:
+                v = buf[j - base]
+                return v, v
+            return low[j - count], up[j - count]
+
+        return at
+
 
 class _Leaf(_Node):
     """A subformula without temporal operators: evaluated on each block as it arrives."""
@@ -655,6 +786,16 @@ class _Pointwise(_Node):
         super().__init__()
         self.fn = fn
         self.args = args
+        self.interval_fn = _INTERVAL[fn]
+
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        readers = [a.bounds_reader(n) for a in self.args]
+        low, up = [], []
+        for j in range(self.count, n):
+            lo, hi = self.interval_fn(*[r(j) for r in readers])
+            low.append(lo)
+            up.append(hi)
+        return low, up
 
     def advance(self, final: bool) -> None:
         start = self.count
@@ -690,6 +831,17 @@ class _Step(_Node):
                 break
             i += 1
         child.drop(max(i + off, 0))
+
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        at = self.child.bounds_reader(n)
+        low, up = [], []
+        for i in range(self.count, n):
+            j = i + self.offset
+            # Before the first sample: +inf; past the last one: the next sample's, or +inf.
+            lo, hi = (_INF, _INF) if j < 0 else at(j) if j < n else _UNKNOWN
+            low.append(lo)
+            up.append(hi)
+        return low, up
 
 
 class _Bounds:
@@ -778,6 +930,28 @@ class _Bounds:
         self.pending = -1
         return True
 
+    def peek(self, i: int, n: int) -> tuple[int, int, bool]:
+        """The window ``lo, hi`` of sample ``i`` among the ``n`` samples so far, and whether
+        samples still to come may join it; changes nothing (for :meth:`_Node.pending`)."""
+        clock = self.clock
+        t, base, eps = clock.t, clock.base, clock.eps
+        ti = t[i - base]
+        if self.past:
+            lo = 0
+            if not math.isinf(self.b):
+                low = ti - self.b
+                lo = max(bisect_left(t, low - eps) + base, 0)
+                if self.held and lo > 0 and t[lo - base] > low + eps:
+                    lo -= 1
+            hi = min(bisect_right(t, (ti - self.a) + eps) + base - 1, i)
+            return lo, hi, False
+        low = ti + self.a
+        lo = max(bisect_left(t, low - eps) + base, i)
+        if self.held and i < lo < n and t[lo - base] > low + eps:
+            lo -= 1
+        hi = bisect_right(t, (ti + self.b) + eps) + base - 1
+        return lo, hi, hi == n - 1
+
     def oldest(self) -> int:
         """The oldest sample whose time stamp a later call may read."""
         if self.past and math.isinf(self.b):  # no lower end to scan
@@ -855,6 +1029,31 @@ class _Window(_Node):
             i += 1
         # A window from the start of the stream (H, O[a, inf]) keeps only its deque's best.
         child.drop(self.nxt if self.dq.keep_first else min(self.nxt, self.bounds.lo))
+
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        at = self.child.bounds_reader(n)
+        dq = self.dq
+        is_min = dq.is_min
+        op = _min2 if is_min else _max2
+        none = _INF if is_min else -_INF
+        # The samples before nxt are in the deque only (a stream-long window keeps its best).
+        start = self.nxt if dq.keep_first else 0
+        head = dq.best() if dq.keep_first else none
+        low, up = [], []
+        for i in range(self.count, n):
+            lo, hi, open_ = self.bounds.peek(i, n)
+            a = b = head
+            for j in range(max(lo, start), hi + 1):
+                x, y = at(j)
+                a, b = op(a, x), op(b, y)
+            if open_:  # samples to come may join: any value below (G) / above (F)
+                if is_min:
+                    a = -_INF
+                else:
+                    b = _INF
+            low.append(a)
+            up.append(b)
+        return low, up
 
     def oldest_time(self) -> int:
         return min(self.count, self.bounds.oldest())
@@ -967,6 +1166,33 @@ class _Until(_Node):
         p.drop(min(i, self.nxt_maps))
         q.drop(min(self.nxt_maps, self.bounds.lo))
 
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        p, q = self.left.bounds_reader(n), self.right.bounds_reader(n)
+        low, up = [], []
+        for i in range(self.count, n):
+            lo, hi, open_ = self.bounds.peek(i, n)
+            bl = bu = _INF  # min p over i .. lo-1 (the samples arrived)
+            for k in range(i, min(lo, n)):
+                x, y = p(k)
+                bl, bu = _min2(bl, x), _min2(bu, y)
+            wl = wu = -_INF  # (f_lo o ... o f_hi)(-inf), from the newest map
+            tail = _INF  # min of p's upper bound over lo .. n-1
+            for k in range(hi, lo - 1, -1):
+                (pl, pu), (ql, qu) = p(k), q(k)
+                wl = _min2(pl, _max2(ql, wl))
+                wu = _min2(pu, _max2(qu, wu))
+                tail = _min2(tail, pu)
+            if open_:
+                # A sample to come, at j, adds min(q_j, min p[i .. j]) to the sup: at most the
+                # min of p so far; at least nothing, unless the window has not started yet
+                # (then samples to come fall before it too, where p may be anything).
+                wu = _max2(wu, tail)
+                if lo >= n:
+                    bl = -_INF
+            low.append(_min2(bl, wl))
+            up.append(_min2(bu, wu))
+        return low, up
+
     def oldest_time(self) -> int:
         return min(self.count, self.bounds.oldest())
 
@@ -1022,6 +1248,27 @@ class _Since(_Node):
         else:
             p.drop(min(self.nxt_after, self.nxt_maps))
             q.drop(self.nxt_maps)
+
+    def pending(self, n: int) -> tuple[list[float], list[float]]:
+        p, q = self.left.bounds_reader(n), self.right.bounds_reader(n)
+        maps = self.maps
+        # A stream-long window: the maps before nxt_maps are one running composition.
+        start = 0 if maps.keep_all else self.nxt_maps
+        head = maps.value() if not maps.keep_all else -_INF
+        low, up = [], []
+        for i in range(self.count, n):
+            lo, hi, _ = self.bounds.peek(i, n)
+            wl = wu = head  # (f_hi o ... o f_lo)(-inf), from the oldest map
+            for k in range(max(lo, start), hi + 1):
+                (pl, pu), (ql, qu) = p(k), q(k)
+                wl = _min2(pl, _max2(ql, wl))
+                wu = _min2(pu, _max2(qu, wu))
+            for k in range(hi + 1, i + 1):
+                x, y = p(k)
+                wl, wu = _min2(wl, x), _min2(wu, y)
+            low.append(wl)
+            up.append(wu)
+        return low, up
 
     def oldest_time(self) -> int:
         return min(self.count, self.bounds.oldest())

@@ -14,6 +14,7 @@ from stl import parse
 from stl import syntax as S
 from stl.errors import STLError, TraceError, UnknownNameError
 from stl.online import Monitor
+from tests.stl import _peers as P
 from tests.stl.strategies import formulas, intervals, predicates, traces
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -242,3 +243,105 @@ def test_held_worked_example_and_refusals():
         Monitor(parse("prev(x > 0)"), interpolation="previous")
     with pytest.raises(STLError, match="'samples' or 'previous'"):
         Monitor(parse("x > 0"), interpolation="linear")
+
+
+# ---------------------------------------------------------------------------------------------
+# Intervals of the values not final yet (RoSI)
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_intervals(phi, signals, time, sizes, **kw):
+    """Feed in blocks; every interval reported holds the offline value and nests in the last."""
+    offline = phi.robustness(signals, time, **kw)
+    mon = Monitor(phi, intervals=True, **kw)
+    last: dict[float, tuple[float, float]] = {}
+    k, s, n = 0, 0, len(time)
+    while k < n:
+        size = sizes[s % len(sizes)]
+        s += 1
+        chunk = mon.update(time[k : k + size], {name: v[k : k + size] for name, v in signals.items()})
+        k += size
+        for t, v in chunk:  # a value that became final lies in its last interval
+            if t in last:
+                lo, hi = last.pop(t)
+                assert lo <= v <= hi, (str(phi), t, lo, v, hi)
+        assert chunk.pending is not None
+        for t, lo, hi in chunk.pending.triples():
+            want = offline[int(np.searchsorted(time, t))]
+            assert lo <= want <= hi, (str(phi), t, lo, want, hi)
+            if t in last:
+                plo, phi_ = last[t]
+                assert plo <= lo and hi <= phi_, (str(phi), t, (plo, phi_), (lo, hi))
+            last[t] = (lo, hi)
+    mon.finish()
+    assert len(mon.intervals()) == 0
+
+
+@SETTINGS
+@given(formulas(max_leaves=6, extended=True), traces(max_len=25),
+       st.lists(st.integers(1, 5), min_size=1, max_size=4))
+def test_intervals_hold_the_final_value_and_shrink(phi, trace, sizes):
+    _check_intervals(bounded(phi), *trace, sizes)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(flat_formulas(), held_traces(), st.lists(st.integers(1, 5), min_size=1, max_size=4))
+def test_held_intervals_hold_the_final_value_and_shrink(phi, trace, sizes):
+    _check_intervals(bounded(phi), *trace, sizes, interpolation="previous")
+
+
+def test_a_violation_is_flagged_as_soon_as_it_is_certain():
+    mon = Monitor(parse("G[0,100](x <= 3 & x >= -3)"), intervals=True)
+    for k, x in enumerate([0.0, 1.0, 2.5, 4.0]):
+        chunk = mon.update(float(k), {"x": x})
+        assert len(chunk) == 0  # nothing final before t = 100
+    assert chunk.pending.violated.tolist() == [True, True, True, True]
+    assert chunk.pending.upper.tolist() == [-1.0] * 4
+    reach = Monitor(parse("F[0,5](x > 1)"))
+    reach.update([0.0, 1.0], {"x": [0.0, 2.0]})
+    assert reach.intervals().satisfied.tolist() == [True, True]
+    assert reach.intervals().triples() == [(0.0, 1.0, math.inf), (1.0, 1.0, math.inf)]
+
+
+def _shrink(node: S.Node, by: float) -> S.Node:
+    """``node`` with the upper bound of its outermost future operators lowered by ``by``."""
+    if isinstance(node, (S.Always, S.Eventually, S.Until)):
+        return dataclasses.replace(node, interval=S.Interval(node.interval.lo, node.interval.hi - by))
+    changes = {f.name: _shrink(getattr(node, f.name), by) for f in dataclasses.fields(node)
+               if isinstance(getattr(node, f.name), S.Node)}
+    return dataclasses.replace(node, **changes) if changes else node
+
+
+@pytest.mark.skipif(P.peer_missing("stlrom") is not None, reason=str(P.peer_missing("stlrom")))
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from([S.Always, S.Eventually]), predicates(), st.integers(0, 4), st.integers(1, 5),
+       traces(min_len=2, max_len=20, uniform=True))
+def test_intervals_equal_stlrom_online_bounds(op, pred, a, width, trace):
+    """stlrom's ``get_online_rob`` (its RoSI ``[lower, upper]``) on every pending sample.
+
+    Comparable on one ``G``/``F`` of a predicate, time ``0, 1, 2...``: stlrom's point
+    evaluations read ``[t + a, t + b)``, which on that grid is our ``[a, b - 0.5]``
+    (``docs/online.md``, "The peers' online modes"); it writes infinity as ``+-10000``.
+    Before a window has a sample, stlrom bounds ``G`` by ``[-10000, -10000]``, which the final
+    value need not lie in (ours: ``[-inf, inf]``): only windows that have started are compared.
+    Conjunctions of such operators differ (stlrom's upper bound is looser or reads the held
+    signal differently); its until can crash it. Both are left out.
+    """
+    import stlrom
+
+    signals, _ = trace
+    phi = op(pred, S.Interval(float(a), float(a + width)))
+    driver = stlrom.STLDriver()
+    assert driver.parse_string(f"signal x, y, z\nphi := {P.to_stlrom(phi, span=100.0)}\n")
+    driver.set_interpol("PREVIOUS")
+    mon = Monitor(_shrink(phi, 0.5), intervals=True)
+    n = len(signals["x"])
+    for k in range(n):
+        row = {name: float(v[k]) for name, v in signals.items()}
+        driver.add_sample([float(k), row["x"], row["y"], row["z"]])
+        for t, lo, hi in mon.update(float(k), row).pending.triples():
+            if t + a > k:
+                continue
+            _, theirs_lo, theirs_hi = driver.get_online_rob("phi", t)
+            big = [math.copysign(math.inf, v) if abs(v) >= 1e4 else v for v in (theirs_lo, theirs_hi)]
+            assert (lo, hi) == tuple(big), (str(phi), k, t)
