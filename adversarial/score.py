@@ -13,6 +13,12 @@ A sweep ranks configurations by this score; ``advtrain`` writes it to ``score.js
   and every scripted environment); the score is the minimum over the environments.
 * **Ties** are broken by the mean weighted robustness on the same states, again the minimum over
   the environments (it is on the spec's normalised scale).
+* **The attacker is checked.** A run trains its own attacker, so a configuration that trains a
+  weak one would face a weak adapted attacker and look better. The score therefore records the
+  attacker's falsification rate against the defender on *all* test states (lost ones included,
+  where an attack is known to exist) next to the best scripted environment's; an attacker below
+  that rate is *weak* (:attr:`Score.weak_attacker`), and a sweep ranks such runs after every run
+  whose attacker is not (``docs/sweeps.md``).
 
 Example:
     >>> s = Score(0.95, 0.12, "full_brake", 175)
@@ -30,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from adversarial.evaluation import DEFENDER, Evaluation
+from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import LOST
 
 __all__ = ["SCORE_JSON", "Score", "progress_score", "read_score", "score_evaluation"]
@@ -48,12 +54,30 @@ class Score:
         tiebreak: the worst mean weighted robustness over the environments, on the same states.
         environment: the environment that gave ``value`` (the first one on a tie).
         states: how many test states were scored.
+        attacker_rate: the trained (adapted) attacker's falsification rate against the
+            defender, on every test state (``nan``: not measured).
+        scripted_rate: the highest falsification rate of a scripted environment against the
+            defender, on every test state (``nan``: the plugin has none).
+        scripted_best: the scripted environment with that rate.
     """
 
     value: float
     tiebreak: float
     environment: str
     states: int
+    attacker_rate: float = math.nan
+    scripted_rate: float = math.nan
+    scripted_best: str = ""
+
+    @property
+    def weak_attacker(self) -> bool:
+        """The attacker falsified fewer test states than the best scripted environment.
+
+        Example:
+            >>> Score(0.9, 0.1, "attacker", 10, attacker_rate=0.2, scripted_rate=0.3).weak_attacker
+            True
+        """
+        return self.attacker_rate < self.scripted_rate  # False when either is nan
 
     def key(self) -> tuple[float, float]:
         """Sort key, larger is better; ``nan`` sorts below every number."""
@@ -81,22 +105,33 @@ def score_evaluation(evaluation: Evaluation) -> Score:
         ...                 pairs={("defender", "attacker"): pair("attacker", [0.5, -0.1, -1.0]),
         ...                        ("defender", "brake"): pair("brake", [0.2, 0.3, -1.0])},
         ...                 controllers=["defender"], environments=["attacker", "brake"])
-        >>> score_evaluation(ev)
-        Score(value=0.5, tiebreak=0.2, environment='attacker', states=2)
+        >>> s = score_evaluation(ev)
+        >>> s.value, s.tiebreak, s.environment, s.states
+        (0.5, 0.2, 'attacker', 2)
+        >>> round(s.attacker_rate, 3), round(s.scripted_rate, 3), s.scripted_best, s.weak_attacker
+        (0.667, 0.333, 'brake', False)
     """
     keep = np.asarray(evaluation.codes) != LOST
     n = int(keep.sum())
     worst, tiebreak, where = math.inf, math.inf, ""
+    rates = {}
     for env in evaluation.environments:
         pair = evaluation.pairs[DEFENDER, env]
+        ok_all = np.stack([np.asarray(r) > 0 for r in pair.robustness.values()]).all(axis=0)
+        rates[env] = float(1.0 - ok_all.mean())
         if n == 0:
-            return Score(math.nan, math.nan, env, 0)
-        ok = np.stack([np.asarray(r)[keep] > 0 for r in pair.robustness.values()]).all(axis=0)
-        fraction = float(ok.mean())
+            continue
+        fraction = float(ok_all[keep].mean())
         if fraction < worst:
             worst, where = fraction, env
         tiebreak = min(tiebreak, float(np.asarray(pair.combined)[keep].mean()))
-    return Score(worst, tiebreak, where, n)
+    scripted = {k: v for k, v in rates.items() if k != ATTACKER}
+    best = max(scripted, key=scripted.__getitem__, default="")
+    checks = {"attacker_rate": rates.get(ATTACKER, math.nan),
+              "scripted_rate": scripted.get(best, math.nan), "scripted_best": best}
+    if n == 0:
+        return Score(math.nan, math.nan, evaluation.environments[0], 0, **checks)
+    return Score(worst, tiebreak, where, n, **checks)
 
 
 def read_score(run_dir: str | Path) -> Score | None:
@@ -110,7 +145,8 @@ def read_score(run_dir: str | Path) -> Score | None:
         return math.nan if x is None else float(x)
 
     return Score(number(data["value"]), number(data["tiebreak"]), str(data["environment"]),
-                 int(data["states"]))
+                 int(data["states"]), number(data.get("attacker_rate")),
+                 number(data.get("scripted_rate")), str(data.get("scripted_best", "")))
 
 
 def progress_score(system: Any, spec: Any, defender: Any, attacker: Any, config: Any,

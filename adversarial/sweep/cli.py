@@ -150,6 +150,18 @@ def _max_iterations(space: Any, cfg: Any) -> int:
     return cfg.iterations
 
 
+def _curriculum_end(space: Any, cfg: Any, max_iterations: int) -> int:
+    """The latest iteration at which any trial's horizon curriculum ends (0: no curriculum)."""
+    fixed = space.fixed if space is not None else {}
+    dims = {d.key: d for d in space.dimensions} if space is not None else {}
+    if (cfg.H_max is None or cfg.H_max == cfg.H) and "H_max" not in dims and "H_max" not in fixed:
+        return 0
+    fractions = [float(fixed.get("curriculum_fraction", cfg.curriculum_fraction))]
+    if "curriculum_fraction" in dims:
+        fractions += [float(v) for v in dims["curriculum_fraction"].values]
+    return round(min(1.0, max(fractions)) * max_iterations)
+
+
 def _interrupted(grid: Any, expected: int) -> bool:
     return len(grid) < expected or grid.num_terminated + grid.num_errors < len(grid)
 
@@ -273,15 +285,18 @@ def _sweep(ctx: Any) -> int:
         raise _BadInput("grid dimensions need --search random (Optuna samples; it does not grid)")
     base = _base_point(space, ctx.cfg, ctx.spec)
     setup = _setup(ctx, ctx.out, [], ctx.fixed_weights)
+    max_it = _max_iterations(space, ctx.cfg)
     exp = Experiment(directory=ctx.out, name="sweep", setup=setup, param_space=space.to_tune(),
                      trials=trials, search=search, seed=ctx.cfg.seed,
                      early_stopping=not args.no_early_stop,
-                     max_iterations=_max_iterations(space, ctx.cfg), cpus=args.cpus_per_trial,
+                     max_iterations=max_it, curriculum_end=_curriculum_end(space, ctx.cfg, max_it),
+                     cpus=args.cpus_per_trial,
                      gpus=args.gpus_per_trial, max_concurrent=args.max_concurrent,
                      points=(base,) if base else (), total=trials * grid)
     print(f"sweep of {args.plugin}: {trials * grid} trials, {search} search, "
-          f"{'ASHA early stopping' if exp.early_stopping and ctx.eval_every else 'no early stopping'}"
-          f"; output {ctx.out}" + ("; the first trial is the base configuration" if base else ""))
+          + (f"ASHA early stopping from iteration {exp.grace_period}" if exp.grace_period
+             else "no early stopping")
+          + f"; output {ctx.out}" + ("; the first trial is the base configuration" if base else ""))
     start = time.perf_counter()
     results = run_experiment(exp, resume=ctx.resume, quiet=not args.debug)
     wall = time.perf_counter() - start
@@ -298,6 +313,9 @@ def _sweep(ctx: Any) -> int:
         best = done[0]
         path = best_toml(best, keys, ctx.out)
         print(f"best: trial {best.trial}, score {best.score:.3f}; configuration: {path}")
+        if best.weak_attacker:
+            print("note: every finished trial's attacker falsified fewer test states than the best "
+                  "scripted environment, so every score is an upper bound")
         ranked = influence(rows, space.dimensions)
         plot = plot_influence(rows, ranked, ctx.out / "plots" / "influence.png")
         if ranked:

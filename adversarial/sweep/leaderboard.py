@@ -1,7 +1,9 @@
 """A sweep's outputs: the leaderboard, the best configuration, the influence plot.
 
 The leaderboard ranks finished trials by :class:`~adversarial.score.Score` (score, then
-tie-break); trials stopped early by ASHA follow (their last progress score is shown, but they
+tie-break), those whose attacker is weaker than the best scripted environment
+(:attr:`~adversarial.score.Score.weak_attacker`: their score is an upper bound) after all the
+others; trials stopped early by ASHA follow (their last progress score is shown, but they
 never rank above a finished trial), then failed ones with their one-line error.
 ``best.toml`` is the best trial's resolved hyperparameters as a ``[train]`` table that
 ``advtrain --config`` reads unchanged (its seed is left out: pass ``--seed``).
@@ -46,10 +48,18 @@ class Row:
     error: str | None = None
     base: bool = False
     rank: int | None = field(default=None)
+    weak_attacker: bool = False
+
+    @property
+    def attacker(self) -> str:
+        """``weak`` when the run's attacker falsified fewer test states than a scripted one."""
+        if self.status != DONE:
+            return ""
+        return "weak" if self.weak_attacker else "ok"
 
 
 def _order(row: Row) -> tuple:
-    tier = {DONE: 0, STOPPED: 1, UNFINISHED: 2, ERROR: 3}[row.status]
+    tier = {DONE: 0, STOPPED: 2, UNFINISHED: 3, ERROR: 4}[row.status] + row.weak_attacker
     score = -math.inf if math.isnan(row.score) else row.score
     tie = -math.inf if math.isnan(row.tiebreak) else row.tiebreak
     return (tier, -score, -tie, row.trial)
@@ -84,6 +94,7 @@ def leaderboard_rows(results: Any, trials_dir: Path, base: Mapping[str, Any] | N
             iterations=int(metrics.get("iteration", 0)),
             train_seconds=float(metrics.get("train_seconds", math.nan)),
             params=params, run_dir=run_dir, error=error,
+            weak_attacker=bool(score and score.weak_attacker),
             base=base is not None and bool(params) and all(
                 setting_text(params.get(k)) == setting_text(v) for k, v in base.items()),
         ))
@@ -100,13 +111,13 @@ def _cell(x: Any) -> str:
 
 
 def _table(rows: Sequence[Row], keys: Sequence[str]) -> tuple[list[str], list[list[str]]]:
-    header = ["rank", "trial", "status", "score", "tiebreak", "worst_environment", "iterations",
-              "train_seconds", *keys, "error"]
+    header = ["rank", "trial", "status", "score", "tiebreak", "worst_environment", "attacker",
+              "iterations", "train_seconds", *keys, "error"]
     body = []
     for r in rows:
         trial = r.trial + (" (base)" if r.base else "")
         body.append([_cell(r.rank), trial, r.status, _cell(r.score), _cell(r.tiebreak),
-                     r.environment, str(r.iterations), _cell(r.train_seconds),
+                     r.environment, r.attacker, str(r.iterations), _cell(r.train_seconds),
                      *(_cell(r.params.get(k)) for k in keys), r.error or ""])
     return header, body
 

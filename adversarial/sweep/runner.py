@@ -69,6 +69,9 @@ class Experiment:
         seed: seeds the search algorithm's sampler.
         early_stopping: ASHA on the progress score (needs ``setup.eval_every > 0``).
         max_iterations: the largest ``iterations`` of any trial (ASHA's ``max_t``).
+        curriculum_end: the last iteration of any trial's horizon curriculum (0: none); ASHA's
+            first rung comes after it, since a progress score taken on a short horizon says
+            little about the final one.
         cpus, gpus: resources of one trial.
         max_concurrent: at most this many trials at once (``None``: as resources allow).
         points: configurations to evaluate first (e.g. the base configuration).
@@ -84,11 +87,20 @@ class Experiment:
     seed: int = 0
     early_stopping: bool = False
     max_iterations: int = 1
+    curriculum_end: int = 0
     cpus: float = 1.0
     gpus: float = 0.0
     max_concurrent: int | None = None
     points: tuple[dict[str, Any], ...] = ()
     total: int = 1
+
+    @property
+    def grace_period(self) -> int | None:
+        """ASHA's first rung (iterations), or ``None`` when nothing can be stopped early."""
+        if not (self.early_stopping and self.setup.eval_every > 0):
+            return None
+        grace = max(self.setup.eval_every, self.max_iterations // 4, self.curriculum_end)
+        return grace if grace < self.max_iterations else None
 
     @property
     def path(self) -> Path:
@@ -108,13 +120,13 @@ def _search_algorithm(exp: Experiment) -> Any:
 
 
 def _scheduler(exp: Experiment) -> Any:
-    if not (exp.early_stopping and exp.setup.eval_every > 0):
+    grace = exp.grace_period
+    if grace is None:
         return None
     from ray.tune.schedulers import ASHAScheduler
 
-    grace = max(exp.setup.eval_every, exp.max_iterations // 4)
-    return ASHAScheduler(time_attr="iteration", max_t=max(exp.max_iterations, grace),
-                         grace_period=grace, reduction_factor=2)
+    return ASHAScheduler(time_attr="iteration", max_t=exp.max_iterations, grace_period=grace,
+                         reduction_factor=2)
 
 
 def _echo(total: int, trials_dir: str) -> Any:

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 
 from adversarial.evaluation import evaluate
 from adversarial.policies import AttackerPopulation, Defender
-from adversarial.score import Score, progress_score, score_evaluation
+from adversarial.score import SCORE_JSON, Score, progress_score, read_score, score_evaluation
 from adversarial.system import LOST
 
 
@@ -36,6 +37,29 @@ def test_score_is_the_worst_environment_on_states_not_lost(toy, toy_spec, fast_c
     assert fractions[score.environment] == score.value
     assert math.isclose(score.tiebreak, min(means.values()))
     assert score.states == int(keep.sum())
+
+
+def test_score_records_the_attacker_against_the_best_scripted_environment(toy, toy_spec,
+                                                                          fast_config, tmp_path):
+    ev, _ = _evaluation(toy, toy_spec, fast_config("n_test=64"))
+    rates = {}
+    for env in ev.environments:  # falsified on ALL states, lost ones included
+        ok = np.all([rho > 0 for rho in ev.pairs["defender", env].robustness.values()], axis=0)
+        rates[env] = 1 - ok.mean()
+    score = score_evaluation(ev)
+    scripted = {k: v for k, v in rates.items() if k != "attacker"}
+    assert math.isclose(score.attacker_rate, rates["attacker"])
+    assert math.isclose(score.scripted_rate, max(scripted.values()))
+    assert rates[score.scripted_best] == max(scripted.values())
+    assert score.weak_attacker == (rates["attacker"] < max(scripted.values()))
+    (tmp_path / SCORE_JSON).write_text(json.dumps(score.to_dict()))
+    assert read_score(tmp_path) == score
+
+
+def test_weak_attacker_flag():
+    assert Score(1.0, 0.1, "attacker", 5, 0.1, 0.2, "full_brake").weak_attacker
+    assert not Score(1.0, 0.1, "attacker", 5, 0.2, 0.2, "full_brake").weak_attacker
+    assert not Score(1.0, 0.1, "attacker", 5).weak_attacker  # nothing measured: no claim
 
 
 def test_all_lost_scores_nan_and_sorts_last(toy, toy_spec, fast_config):
