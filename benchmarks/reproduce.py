@@ -36,6 +36,37 @@ PAPER_SECONDS_PER_ITERATION = "8-17"
 # The paper's iteration counts (Appendix B), where the plugin reproduces a case study.
 PAPER_ITERATIONS = {"cartpole": 500, "platoon-energy": 1000}
 
+# Scripts that draw a plugin's figures beyond its report's plots, run on the study's seed run:
+# (script, its output folder under figures/). Each takes ``RUN_DIR --out DIR``.
+FIGURE_SCRIPTS = {
+    "cartpole": ("benchmarks/cartpole_figures.py", "cartpole"),
+    "platoon-energy": ("examples/platoon_energy_study.py", "platoon-energy"),
+}
+
+# The paper's seven figures, in the order of its source (Figs. 2-8 of the published paper, whose
+# Fig. 1 is the method's diagram), and their counterparts here: (paper label or caption, what it
+# shows, our files under figures/, how ours differs).
+PAPER_FIGURES = [
+    ("fig:cartpole_atk_scatterplot", "cart-pole, robustness of defender vs classical controller "
+     "against the attacker, per requirement, 1k test states",
+     ["cartpole-scatter_distance.png", "cartpole-scatter_angle.png"],
+     "one panel per baseline; points coloured by certificate"),
+    ("fig:cartpole_pulse_evolution", "cart-pole, defender and classical controller from one state "
+     "against the same fixed friction and target", ["cartpole/fixed_env.png"],
+     "the scripted `reversals` environment instead of the paper's pulse"),
+    ("fig:platooning_atk", "platoon, the defender follower against the attacker leader",
+     ["platoon-trajectory.png"], "every controller against its adapted attacker, one test state"),
+    ("fig:platooning_atk_scatter", "platoon, robustness of classic vs defender follower against "
+     "the attacker, 1k test states", ["platoon-scatter_distance.png"], ""),
+    ("fig:platooning_pulse_evolution", "platoon, two followers against the same leader",
+     ["platoon-energy/fig3.png"], "the powertrain platoon, defender and energy-aware PID"),
+    ("cart-pole classical controller against the attacker (appendix)", "the attacker's friction "
+     "and target against the classical controller", ["cartpole/worst_scenario.png"],
+     "the attacker's worst scenario for the defender, with the baseline replayed on it"),
+    ("fig:eff_map", "the powertrain's efficiency map", ["platoon-energy/fig8.png"],
+     "with the followers' operating points over it; speed in rad/s (docs/platoon-energy.md)"),
+]
+
 
 def builtin_plugins() -> list[str]:
     """The plugins this distribution declares (its own ``adversarial.plugins`` entry points)."""
@@ -115,7 +146,24 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
         lines.append(f"Figures: the run with seed {args.seed}, "
                      f"`{' '.join(config.get('command', []))}` (from its config.json).")
         lines.append("")
+        if plugin in FIGURE_SCRIPTS:
+            script, folder = FIGURE_SCRIPTS[plugin]
+            cmd = [sys.executable, str(ROOT / script), str(run), "--out", str(figures / folder)]
+            print("$", " ".join(cmd[1:]), flush=True)
+            if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode != 0:
+                lines += [f"(`{script}` failed on this run; its figures are missing)", ""]
     return lines
+
+
+def paper_figures(figures: Path) -> list[str]:
+    """The table mapping the paper's figures to the files this run of the studies wrote."""
+    lines = ["### The paper's figures and ours", "",
+             "| paper figure | shows | ours | difference |", "|---|---|---|---|"]
+    for label, shows, files, note in PAPER_FIGURES:
+        ours = ", ".join(f"[{f}](figures/{f})" if (figures / f).is_file() else f"{f} (not drawn)"
+                         for f in files)
+        lines.append(f"| `{label}` | {shows} | {ours} | {note} |")
+    return lines + [""]
 
 
 def _nan(x):
@@ -181,6 +229,7 @@ def main() -> int:
             print(f"{plugin}: no study in {out}; left out")
             continue
         sections += plugin_section(plugin, out, wall, args)
+    sections += paper_figures(Path(args.results).parent / "figures")
     write_results(sections, Path(args.results), args)
     print(f"wrote {args.results}")
     return 0
