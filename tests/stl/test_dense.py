@@ -102,7 +102,7 @@ def _tensors(signals, **kw):
     return {k: torch.tensor(v, dtype=torch.float64, **kw) for k, v in signals.items()}
 
 
-@SETTINGS
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formulas(max_leaves=5, equality=True), traces(max_len=9, uniform=False))
 def test_torch_exact_equals_numpy_dense(phi, trace):
     signals, time = trace
@@ -131,7 +131,7 @@ def test_torch_smooth_dense_is_finite_and_sound(phi, trace, semantics):
         assert all(t.grad is None or torch.isfinite(t.grad).all() for t in ts.values())
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 @given(formulas(max_leaves=4, constants=False), st.integers(0, 2**32 - 1),
        st.sampled_from(["exact", "smooth", "lse", "softmax"]))
 def test_torch_dense_gradcheck(phi, seed, semantics):

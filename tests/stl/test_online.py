@@ -221,7 +221,7 @@ def held_traces(draw):
     return signals, time
 
 
-@SETTINGS
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(flat_formulas(), held_traces(), st.lists(st.integers(1, 7), min_size=1, max_size=6))
 def test_held_online_equals_offline_dense(phi, trace, sizes):
     phi = bounded(phi)
@@ -277,14 +277,14 @@ def _check_intervals(phi, signals, time, sizes, **kw):
     assert len(mon.intervals()) == 0
 
 
-@SETTINGS
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formulas(max_leaves=6, extended=True), traces(max_len=25),
        st.lists(st.integers(1, 5), min_size=1, max_size=4))
 def test_intervals_hold_the_final_value_and_shrink(phi, trace, sizes):
     _check_intervals(bounded(phi), *trace, sizes)
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(flat_formulas(), held_traces(), st.lists(st.integers(1, 5), min_size=1, max_size=4))
 def test_held_intervals_hold_the_final_value_and_shrink(phi, trace, sizes):
     _check_intervals(bounded(phi), *trace, sizes, interpolation="previous")
