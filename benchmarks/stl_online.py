@@ -19,14 +19,14 @@ against ours, stlrom's against ours on windows without their right end (stlrom's
 evaluations read ``[t+a, t+b)``, its whole-signal evaluation ``[t+a, t+b]``: ``docs/online.md``). Samples per second are length / time;
 ``ours / peer`` is the ratio of samples per second at one sample per call.
 
-``--memory N`` streams N samples (default 10,000,000) of ``G[0,100](x <= 3 & x >= -3)`` through
-one monitor in blocks of 10,000, generated on the fly, and reports the resident set size
+``--memory N`` streams N samples (default 10,000,000) of ``G[0,100](x <= 3 & x >= -3)`` (or
+``--formula``) through one monitor in blocks of 10,000, generated on the fly, and reports the resident set size
 (``VmRSS``) along the way: flat means memory bounded by the window, not by the stream.
 
 Usage::
 
     python benchmarks/stl_online.py [--samples N] [--peer-samples N] [--json]
-    python benchmarks/stl_online.py --memory [N]
+    python benchmarks/stl_online.py --memory [N] [--formula F]
 """
 
 from __future__ import annotations
@@ -216,9 +216,9 @@ def _rss_mb() -> float:
     return math.nan
 
 
-def memory(n: int, block: int = 10_000) -> dict:
-    """Stream ``n`` samples through ``G[0,100](x <= 3 & x >= -3)``; RSS every 10%."""
-    phi = parse(FORMULAS[0])
+def memory(n: int, block: int = 10_000, text: str = FORMULAS[0]) -> dict:
+    """Stream ``n`` samples through ``text`` (of ``x``); RSS every 10%."""
+    phi = parse(text)
     mon = Monitor(phi)
     rng = np.random.default_rng(0)
     marks, emitted, violations = [], 0, 0
@@ -235,7 +235,7 @@ def memory(n: int, block: int = 10_000) -> dict:
             marks.append({"samples": k + m, "rss_mb": round(_rss_mb(), 1),
                           "seconds": round(time.perf_counter() - t0, 1)})
     emitted += len(mon.finish())
-    return {"formula": FORMULAS[0], "samples": n, "emitted": emitted,
+    return {"formula": text, "samples": n, "emitted": emitted,
             "negative": violations, "seconds": time.perf_counter() - t0, "rss": marks}
 
 
@@ -248,10 +248,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="samples fed to each peer's online monitor")
     ap.add_argument("--memory", type=int, nargs="?", const=10_000_000, metavar="N",
                     help="instead: stream N samples (default 1e7) and report resident memory")
+    ap.add_argument("--formula", default=FORMULAS[0],
+                    help="with --memory: the formula streamed (of x; default (a))")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
     if args.memory:
-        report = memory(args.memory)
+        report = memory(args.memory, text=args.formula)
         if args.json:
             print(json.dumps(report, indent=2))
         else:

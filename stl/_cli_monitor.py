@@ -60,6 +60,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --follow: end the stream after SECONDS without a new row")
     p.add_argument("--keep-going", action="store_true",
                    help="skip a bad row with a warning instead of stopping with status 2")
+    p.add_argument("--early", action="store_true",
+                   help="also print each verdict as soon as it is certain, before its robustness "
+                   "is final (from the intervals of values still possible, docs/online.md)")
 
 
 def run(
@@ -76,7 +79,8 @@ def run(
         raise TraceError("--idle needs --follow")
     if args.follow and args.trace == "-":
         raise TraceError("--follow needs a file name, not - (a pipe is followed anyway)")
-    reports = [_Requirement(name, formula, args.interpolation) for name, formula in requirements]
+    reports = [_Requirement(name, formula, args.interpolation, args.early)
+               for name, formula in requirements]
     out = _Printer(args.json)
     with _open(args.trace) as (source, stream):
         lines = _lines(stream, follow=args.follow, idle=args.idle)
@@ -185,14 +189,16 @@ def _header(lines: Iterator[tuple[int, bytes]], source: str) -> tuple[int, bytes
 class _Requirement:
     """One requirement's monitor and what has been reported about it."""
 
-    def __init__(self, name: str, formula: Formula, interpolation: str) -> None:
+    def __init__(self, name: str, formula: Formula, interpolation: str, early: bool) -> None:
         self.name = name
         self.formula = formula
-        self.monitor = Monitor(formula, interpolation=interpolation)
+        self.monitor = Monitor(formula, interpolation=interpolation, intervals=early)
         self.robustness: float | None = None  # at the first sample, once final
         self.decided_at: float | None = None
         self.at_end = False
         self.first_violation: float | None = None
+        # With --early: the verdict is reported once certain (None: not yet, or not asked).
+        self.certain = not early
 
     @property
     def satisfied(self) -> bool:
@@ -201,7 +207,7 @@ class _Requirement:
     @property
     def done(self) -> bool:
         """Nothing more to report before the end of the stream."""
-        return self.robustness is not None and self.first_violation is not None
+        return self.robustness is not None and self.first_violation is not None and self.certain
 
 
 class _Feed:
@@ -307,9 +313,12 @@ class _Printer:
         print(json.dumps(record) if self.as_json else text, flush=True)
 
     def events(self, r: _Requirement, chunk: Any, now: float, *, final: bool) -> None:
+        if not r.certain and r.robustness is None and chunk.pending is not None:
+            self._early(r, chunk.pending, now)
         if not len(chunk):
             return
         if r.robustness is None:
+            r.certain = True
             r.robustness = float(chunk.robustness[0])
             r.decided_at, r.at_end = now, final
             verdict = "satisfied" if r.satisfied else "violated"
@@ -331,6 +340,22 @@ class _Printer:
                     {"event": "violation", "requirement": r.name, "time": t,
                      "robustness": _json_number(float(rho[neg[0]])), "known_at": now},
                 )
+
+    def _early(self, r: _Requirement, pending: Any, now: float) -> None:
+        """The verdict at the first sample, once its interval lies on one side of 0."""
+        if not len(pending):
+            return
+        lower, upper = float(pending.lower[0]), float(pending.upper[0])
+        if upper < 0 or lower >= 0:
+            r.certain = True
+            satisfied = lower >= 0
+            bound = f">= {_num(lower)}" if satisfied else f"<= {_num(upper)}"
+            self._emit(
+                f"{r.name}: will be {'satisfied' if satisfied else 'violated'} "
+                f"(robustness {bound}), certain at t = {_num(now)}",
+                {"event": "certain", "requirement": r.name, "satisfied": satisfied,
+                 "lower": _json_number(lower), "upper": _json_number(upper), "known_at": now},
+            )
 
     def end(self, source: str, feed: _Feed, reports: list[_Requirement]) -> None:
         satisfied = all(r.satisfied for r in reports)

@@ -226,3 +226,19 @@ def test_dt_takes_ascii_numbers_only(capsys, tmp_path):
     csv.write_text("x\n1\n")
     status, _, err = _run(capsys, "monitor", "G[0,1](x <= 3)", str(csv), "--dt", "\uff11")
     assert status == 2 and "expected a positive number" in err
+
+
+def test_early_verdicts_once_certain(capsys, tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("time,x\n0,1\n1,2\n2,5\n3,0\n4,0\n")
+    status, out, _ = _run(capsys, "monitor", "G[0,3](x <= 3)", str(csv), "--early")
+    lines = out.splitlines()
+    assert status == 1
+    assert lines[0] == "phi: will be violated (robustness <= -2), certain at t = 2"
+    assert lines[1] == "phi: violated (robustness -2), decided at t = 4"  # final one sample later
+    status, out, _ = _run(capsys, "monitor", "F[0,3](x > 3)", str(csv), "--early", "--json")
+    events = [json.loads(line) for line in out.splitlines()]
+    assert status == 0
+    assert events[0] == {"event": "certain", "requirement": "phi", "satisfied": True,
+                         "lower": 2.0, "upper": "inf", "known_at": 2.0}
+    assert events[1]["event"] == "verdict" and events[1]["decided_at"] == 4.0
