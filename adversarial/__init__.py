@@ -26,16 +26,7 @@ from adversarial.policies import AttackerPopulation, Defender
 from adversarial.registry import list_plugins, load_plugin, make_system, register
 from adversarial.report import write_report
 from adversarial.rollout import Rollout, rollout
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 from adversarial.training import Trainer
 
 __all__ = [
@@ -47,7 +38,6 @@ __all__ = [
     "Defender",
     "Environment",
     "Evaluation",
-    "LOST",
     "PluginError",
     "Rollout",
     "Signal",
@@ -56,8 +46,7 @@ __all__ = [
     "TrainConfig",
     "Trainer",
     "TrainingError",
-    "UNDETERMINED",
-    "VIABLE",
+    "Verdict",
     "check_system",
     "evaluate",
     "list_plugins",

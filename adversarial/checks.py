@@ -38,15 +38,7 @@ from typing import Any
 import torch
 
 from adversarial.errors import SystemCheckError
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Signal, System, Verdict
 
 __all__ = ["check_system"]
 
@@ -274,7 +266,7 @@ def _check(system: System, batch: int, steps: int, seed: int, stage: list[str]) 
     if not isinstance(codes, torch.Tensor) or codes.dtype != torch.int64 or tuple(codes.shape) != (batch,):
         _fail(system, f"certify must return int64 [{batch}], got {getattr(codes, 'dtype', type(codes))}"
                       f" {list(getattr(codes, 'shape', []))}")
-    if not torch.isin(codes, torch.tensor([UNDETERMINED, VIABLE, LOST])).all():
+    if not torch.isin(codes, torch.tensor([Verdict.UNDETERMINED, Verdict.VIABLE, Verdict.LOST])).all():
         _fail(system, "certify returned codes outside {UNDETERMINED, VIABLE, LOST}")
 
     from stl.errors import STLError

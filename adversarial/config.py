@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from adversarial.errors import ConfigError
-from adversarial.params import coerce, did_you_mean, parse_pair
+from adversarial.params import coerce, parse_pair
+from stl._names import did_you_mean
 
 try:
     import tomllib
@@ -222,9 +223,6 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")
     need(cfg.threads is None or cfg.threads >= 1, "threads", "None or an integer >= 1")
     need(_DEVICE.fullmatch(cfg.device) is not None, "device", "'cpu', 'cuda' or 'cuda:N'")
-
-
-_did_you_mean = did_you_mean
 
 
 def _unknown_key(key: str, where: str) -> ConfigError:

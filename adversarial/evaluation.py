@@ -56,7 +56,7 @@ from adversarial.policies import (
     DefenderController,
 )
 from adversarial.rollout import Rollout, rollout
-from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller, Environment, System
+from adversarial.system import Controller, Environment, System, Verdict
 
 __all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "satisfied"]
 
@@ -236,12 +236,12 @@ def evaluate(
     with torch.no_grad():
         codes = system.certify(initial, config.H_test).cpu().numpy()
     sets = {"all": np.ones(len(codes), dtype=bool)}
-    if (codes != UNDETERMINED).any():
-        for name, code in (("viable", VIABLE), ("lost", LOST)):
+    if (codes != Verdict.UNDETERMINED).any():
+        for name, code in (("viable", Verdict.VIABLE), ("lost", Verdict.LOST)):
             if (codes == code).any():
                 sets[name] = codes == code
-    certification = {"viable": int((codes == VIABLE).sum()), "lost": int((codes == LOST).sum()),
-                     "undetermined": int((codes == UNDETERMINED).sum())}
+    certification = {"viable": int((codes == Verdict.VIABLE).sum()), "lost": int((codes == Verdict.LOST).sum()),
+                     "undetermined": int((codes == Verdict.UNDETERMINED).sum())}
 
     controllers: dict[str, Controller] = {DEFENDER: DefenderController(_float64(defender))}
     controllers.update(system.baselines())
@@ -261,7 +261,7 @@ def evaluate(
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
     pairs: dict[tuple[str, str], PairResult] = {}
-    lost = codes == LOST
+    lost = codes == Verdict.LOST
     for cname, controller in controllers.items():
         for ename, (environment, members) in environments.items():
             if ename == ATTACKER:

@@ -22,21 +22,15 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 from adversarial.errors import ConfigError
+from stl._names import did_you_mean
 
-__all__ = ["build", "coerce", "describe", "did_you_mean", "parse_pair", "to_json"]
-
-
-def did_you_mean(name: str, known: Iterable[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest of ``known``, or ``""``."""
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
+__all__ = ["build", "coerce", "describe", "parse_pair", "to_json"]
 
 
 def _hints(cls: type) -> dict[str, Any]:
@@ -130,7 +124,7 @@ def _at(where: str) -> str:
 
 def _unknown(key: str, cls: type, where: str, what: str) -> ConfigError:
     known = list(_fields(cls))
-    listing = f" (known: {', '.join(known)})" if known else f" ({_name(cls)} has none)"
+    listing = f"; known: {', '.join(known)}" if known else f"; {_name(cls)} has none"
     return ConfigError(f"unknown {what} {key!r}{_at(where)}{did_you_mean(key, known)}{listing}")
 
 

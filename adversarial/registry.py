@@ -22,13 +22,13 @@ Example:
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import warnings
 from importlib import metadata
 from typing import TYPE_CHECKING, Any
 
 from adversarial.errors import ConfigError, PluginError
+from stl._names import did_you_mean
 
 if TYPE_CHECKING:  # pragma: no cover
     from adversarial.system import System
@@ -139,11 +139,9 @@ def _unknown_message(name: str, eps: dict[str, metadata.EntryPoint]) -> str:
         except Exception as exc:
             broken.append(f"{other} ({type(exc).__name__})")
     working = sorted(working)
-    close = difflib.get_close_matches(name, working, n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
     listing = ", ".join(working) if working else "none (is the package installed? pip install -e .)"
     broken_note = f"; broken, failing to import: {', '.join(broken)}" if broken else ""
-    return f"unknown plugin {name!r}{hint} (available: {listing}{broken_note})"
+    return f"unknown plugin {name!r}{did_you_mean(name, working)}; available: {listing}{broken_note}"
 
 
 def _accepts(sig: inspect.Signature, name: str) -> bool:

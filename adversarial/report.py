@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
-from adversarial.system import LOST, UNDETERMINED, VIABLE, System
+from adversarial.system import System, Verdict
 from stl._output import atomic_write
 
 __all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
@@ -112,7 +112,7 @@ def _scenario_csv(system: System, time: np.ndarray, run: Mapping[str, np.ndarray
 
 
 def _plot_state(ev: Evaluation) -> int:
-    viable = np.flatnonzero(ev.codes == VIABLE)
+    viable = np.flatnonzero(ev.codes == Verdict.VIABLE)
     return int(viable[0]) if len(viable) else 0
 
 
@@ -130,8 +130,8 @@ def _trajectory_plot(system: System, ev: Evaluation, path: Path) -> None:
     _atomic_savefig(fig, path)
 
 
-_CERT_COLOURS = {VIABLE: ("viable", "tab:green"), LOST: ("lost", "tab:red"),
-                 UNDETERMINED: ("undetermined", "tab:gray")}
+_CERT_COLOURS = {Verdict.VIABLE: ("viable", "tab:green"), Verdict.LOST: ("lost", "tab:red"),
+                 Verdict.UNDETERMINED: ("undetermined", "tab:gray")}
 
 
 def _scatter_plots(ev: Evaluation, plots: Path) -> list[Path]:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from adversarial.evaluation import DEFENDER, Evaluation
-from adversarial.system import LOST
+from adversarial.system import Verdict
 
 __all__ = ["SCORE_JSON", "Score", "progress_score", "read_score", "score_evaluation"]
 
@@ -74,9 +74,9 @@ def score_evaluation(evaluation: Evaluation) -> Score:
     Example:
         >>> import numpy as np
         >>> from adversarial.evaluation import PairResult
-        >>> from adversarial.system import LOST, VIABLE
+        >>> from adversarial.system import Verdict as V
         >>> pair = lambda env, rho: PairResult("defender", env, {"r": np.array(rho)}, np.array(rho))
-        >>> ev = Evaluation(rows=[], certification={}, codes=np.array([VIABLE, VIABLE, LOST]),
+        >>> ev = Evaluation(rows=[], certification={}, codes=np.array([V.VIABLE, V.VIABLE, V.LOST]),
         ...                 falsification=[], scenarios=[], time=np.zeros(1), initial=None,
         ...                 pairs={("defender", "attacker"): pair("attacker", [0.5, -0.1, -1.0]),
         ...                        ("defender", "brake"): pair("brake", [0.2, 0.3, -1.0])},
@@ -84,7 +84,7 @@ def score_evaluation(evaluation: Evaluation) -> Score:
         >>> score_evaluation(ev)
         Score(value=0.5, tiebreak=0.2, environment='attacker', states=2)
     """
-    keep = np.asarray(evaluation.codes) != LOST
+    keep = np.asarray(evaluation.codes) != Verdict.LOST
     n = int(keep.sum())
     worst, tiebreak, where = math.inf, math.inf, ""
     for env in evaluation.environments:

@@ -30,6 +30,7 @@ and :func:`adversarial.check_system` tests it for conformance.
 from __future__ import annotations
 
 import abc
+import enum
 import functools
 import math
 from collections.abc import Callable, Mapping
@@ -47,13 +48,28 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "VIABLE", "LOST", "UNDETERMINED",
-    "ActionSpace", "Controller", "Environment", "NoParams", "Signal", "System", "clip_into",
-    "squash_into",
+    "ActionSpace", "Controller", "Environment", "NoParams", "Signal", "System", "Verdict",
+    "clip_into", "squash_into",
 ]
 
-# Certification codes returned by System.certify (one per test state).
-UNDETERMINED, VIABLE, LOST = 0, 1, 2
+
+class Verdict(enum.IntEnum):
+    """What :meth:`System.certify` proves about a test state (stored as int64 codes).
+
+    ``VIABLE``: a defender strategy exists that meets every requirement against every admissible
+    environment; ``LOST``: some fixed environment behaviour defeats every defender;
+    ``UNDETERMINED``: neither is proved. The members are ints, so they compare with code arrays.
+
+    Example:
+        >>> import numpy as np
+        >>> codes = np.array([Verdict.VIABLE, Verdict.LOST, Verdict.LOST])
+        >>> int((codes == Verdict.LOST).sum()), Verdict(1).name
+        (2, 'VIABLE')
+    """
+
+    UNDETERMINED = 0
+    VIABLE = 1
+    LOST = 2
 
 
 @dataclass(frozen=True)
@@ -340,7 +356,7 @@ class System(abc.ABC):
         environment; LOST: some fixed environment behaviour defeats every defender. The default
         certifies nothing (all UNDETERMINED).
         """
-        return torch.full((initial.shape[0],), UNDETERMINED, dtype=torch.int64)
+        return torch.full((initial.shape[0],), Verdict.UNDETERMINED, dtype=torch.int64)
 
     # --- presentation ---------------------------------------------------------------------
 

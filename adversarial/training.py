@@ -49,10 +49,11 @@ import numpy as np
 import torch
 
 from adversarial.config import TrainConfig
-from adversarial.errors import TrainingError
+from adversarial.errors import ConfigError, TrainingError
 from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
 from adversarial.system import Environment, System
+from stl._names import did_you_mean
 from stl._output import atomic_write
 
 __all__ = ["CHECKPOINT", "METRICS", "Callback", "read_metrics", "Checkpoints", "MetricsLog", "Progress",
@@ -210,9 +211,6 @@ class Trainer:
     # --- setup ---------------------------------------------------------------------------
 
     def _select_scripted(self) -> dict[str, Environment]:
-        from adversarial.config import _did_you_mean
-        from adversarial.errors import ConfigError
-
         if self.config.scripted_mix == 0 and not self.config.scripted_worst:
             return {}
         envs = self.system.scripted_environments()
@@ -221,7 +219,7 @@ class Trainer:
             if name not in envs:
                 raise ConfigError(
                     f"scripted_envs: {self.system.name} has no scripted environment {name!r}"
-                    f"{_did_you_mean(name, envs)} (available: {', '.join(envs)})"
+                    f"{did_you_mean(name, envs)}; available: {', '.join(envs)}"
                 )
         return {name: envs[name] for name in names}
 

@@ -29,7 +29,7 @@ from adversarial.cli import _open_run
 from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
 from adversarial.policies import DefenderController
 from adversarial.rollout import rollout
-from adversarial.system import LOST, VIABLE
+from adversarial.system import Verdict
 from stl_adversarial_plugins.platoon_energy import energy_summary
 
 
@@ -63,8 +63,8 @@ def main() -> None:
     initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test",
                                     torch.float64)
     codes = system.certify(initial, cfg.H_test).numpy()
-    viable = codes == VIABLE
-    certification = {k: int((codes == c).sum()) for k, c in (("viable", VIABLE), ("lost", LOST))}
+    viable = codes == Verdict.VIABLE
+    certification = {k: int((codes == c).sum()) for k, c in (("viable", Verdict.VIABLE), ("lost", Verdict.LOST))}
     controllers = {DEFENDER: DefenderController(trainer.defender.to(torch.float64))}
     controllers.update(system.baselines())
     envs = system.scripted_environments()

@@ -49,15 +49,7 @@ import torch
 
 from adversarial.plotting import Panel, plot_runs, spec_thresholds
 from adversarial.profiles import Profile, Scripted, bang_bang, constant, sine, smooth_random
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from ._vehicle import leaky_clamp
@@ -419,10 +411,10 @@ class CartPole(System):
             >>> CartPole().certify(s, 200).tolist()  # at 1 m/s neither is provably lost
             [0, 0]
         """
-        codes = np.full(initial.shape[0], UNDETERMINED, dtype=np.int64)
+        codes = np.full(initial.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
         if self.params.integrator == "euler" and initial.shape[0]:
             s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, len(self.state_names))
-            codes[self._lost(s, steps)] = LOST
+            codes[self._lost(s, steps)] = Verdict.LOST
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
 
     def pole_mass_bound(self, omega0: np.ndarray) -> np.ndarray:

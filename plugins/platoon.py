@@ -59,16 +59,7 @@ from adversarial.profiles import (
     schedule,
     smooth_random,
 )
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from ._vehicle import (
@@ -301,7 +292,7 @@ class Platoon(System):
     def _certify(self, initial: torch.Tensor, steps: int, lost: bool = True) -> tuple[np.ndarray, tuple]:
         s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, 4)
         car, dt = self.car, self.dt
-        codes = np.full(s.shape[0], UNDETERMINED, dtype=np.int64)
+        codes = np.full(s.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
         ok_now = (s[:, 0] - s[:, 2] > GAP_MIN) & (s[:, 0] - s[:, 2] < GAP_MAX)
         # Viable: some open-loop prefix, then lag matching, is safe against both extreme leaders.
         x_ft, v_ft = run_accelerations(s[:, 0], s[:, 1], np.full(steps, car.a_max), car, dt)
@@ -316,9 +307,9 @@ class Platoon(System):
         safe = (lo_fb > GAP_MIN + _CERT_TOL) & (hi_ft < GAP_MAX - _CERT_TOL) & ok_now[:, None]
         viable = safe.any(axis=1)
         choice = np.where(viable, safe.argmax(axis=1), 0)
-        codes[viable] = VIABLE
+        codes[viable] = Verdict.VIABLE
         if lost:
-            codes[self._lost(s, steps, ~viable)] = LOST
+            codes[self._lost(s, steps, ~viable)] = Verdict.LOST
         return codes, (accel[choice], prefix[choice], offset[choice])
 
     def _lost(self, s: np.ndarray, steps: int, candidates: np.ndarray) -> np.ndarray:

@@ -61,16 +61,7 @@ from adversarial.profiles import (
     schedule,
     smooth_random,
 )
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from ._vehicle import ElectricCar, lag_follower_gap_range, run_open_loop
@@ -326,7 +317,7 @@ class PlatoonEnergy(System):
     def _certify(self, initial: torch.Tensor, steps: int) -> tuple[np.ndarray, tuple]:
         s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, len(self.state_names))
         car, dt = self.car, self.dt
-        codes = np.full(s.shape[0], UNDETERMINED, dtype=np.int64)
+        codes = np.full(s.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
         gap0 = s[:, 0] - s[:, 2]
         ok_now = (gap0 > GAP_MIN) & (gap0 < GAP_MAX)
         x_ft, v_ft = run_open_loop(s[:, 0], s[:, 1], np.ones(steps), car, dt)
@@ -338,7 +329,7 @@ class PlatoonEnergy(System):
         safe = (lo_fb > GAP_MIN + _CERT_TOL) & (hi_ft < GAP_MAX - _CERT_TOL) & ok_now[:, None]
         viable = safe.any(axis=1)
         choice = np.where(viable, safe.argmax(axis=1), 0)
-        codes[viable] = VIABLE
+        codes[viable] = Verdict.VIABLE
         # LOST: monotone tests (no follower is ahead of the full-throttle one, nor behind the
         # full-braking one, at any sample).
         x_f_ft, _ = run_open_loop(s[:, 2], s[:, 3], np.ones(steps), car, dt)
@@ -346,7 +337,7 @@ class PlatoonEnergy(System):
         lost = (gap0 < GAP_MIN - _CERT_TOL) | (gap0 > GAP_MAX + _CERT_TOL)
         lost |= ((x_ft - x_f_ft) > GAP_MAX + _CERT_TOL).any(axis=1)
         lost |= ((x_fb - x_f_fb) < GAP_MIN - _CERT_TOL).any(axis=1)
-        codes[lost & ~viable] = LOST
+        codes[lost & ~viable] = Verdict.LOST
         return codes, (pedal[choice], prefix[choice])
 
     # --- presentation ---------------------------------------------------------------------

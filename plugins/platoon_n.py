@@ -45,16 +45,7 @@ import torch
 
 from adversarial.profiles import Scripted, schedule
 from adversarial.rollout import rollout
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams, leader_profiles
@@ -285,11 +276,11 @@ class PlatoonN(System):
             int64 ``[N]`` codes on ``initial``'s device.
         """
         pairs = self.certify_pairs(initial, steps)
-        codes = torch.full(pairs.shape[:1], UNDETERMINED, dtype=torch.int64, device=initial.device)
+        codes = torch.full(pairs.shape[:1], Verdict.UNDETERMINED, dtype=torch.int64, device=initial.device)
         gaps = self._gaps(initial)
         outside = ((gaps < GAP_MIN) | (gaps > GAP_MAX)).any(-1)
-        codes[(pairs == VIABLE).all(-1)] = VIABLE
-        codes[(pairs[:, 0] == LOST) | outside] = LOST
+        codes[(pairs == Verdict.VIABLE).all(-1)] = Verdict.VIABLE
+        codes[(pairs[:, 0] == Verdict.LOST) | outside] = Verdict.LOST
         return codes
 
     # --- presentation ---------------------------------------------------------------------

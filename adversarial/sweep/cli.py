@@ -32,11 +32,11 @@ import math
 import os
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stl._main import guarded
 from stl.errors import STLError
 
 __all__ = ["main"]
@@ -372,21 +372,15 @@ def _verdict(best: dict[str, float], base: dict[str, float]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``advsweep``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return guarded(PROG, lambda: _main(argv), inputs=[" ".join(argv)], debug="--debug" in argv)
+
+
+def _main(argv: list[str]) -> int:
     from adversarial.errors import TrainingError
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv or os.environ.get("STL_ADVERSARIAL_DEBUG") == "1"
     try:
         args, saved, resume = _settings(argv)
         return _run(args, saved, resume)
     except (_BadInput, STLError, TrainingError, OSError) as err:
         return _fail(err)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # a bug: one line, the traceback on request
-        if debug:
-            traceback.print_exc()
-        print(f"{PROG}: error: internal error: {type(err).__name__}: {' '.join(str(err).split())}"
-              " (run with --debug for the traceback)", file=sys.stderr)
-        return 3

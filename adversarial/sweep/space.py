@@ -31,7 +31,6 @@ Example:
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
@@ -40,6 +39,7 @@ from typing import Any
 
 from adversarial.config import parse_override
 from adversarial.errors import ConfigError
+from stl._names import did_you_mean
 
 try:
     import tomllib
@@ -112,10 +112,8 @@ class SearchSpace:
         for key in (*self.keys, *self.fixed):
             if key.startswith(WEIGHT) and key[len(WEIGHT):] not in names:
                 name = key[len(WEIGHT):]
-                close = difflib.get_close_matches(name, names, n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise ConfigError(f"{where}: [space.weights] {name!r}: the spec has no such "
-                                  f"requirement{hint} (requirements: {', '.join(names)})")
+                                  f"requirement{did_you_mean(name, names)}; requirements: {', '.join(names)}")
 
     def to_tune(self) -> dict[str, Any]:
         """Tune's ``param_space``: one domain per dimension."""
@@ -208,9 +206,7 @@ def parse_space(data: Mapping[str, Any], where: str = "space") -> SearchSpace:
     settings = dict(data.get("sweep", {}))
     for key, value in settings.items():
         if key not in SETTINGS:
-            close = difflib.get_close_matches(key, SETTINGS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"{where}: [sweep] unknown setting {key!r}{hint}")
+            raise ConfigError(f"{where}: [sweep] unknown setting {key!r}{did_you_mean(key, SETTINGS)}")
         if not isinstance(value, SETTINGS[key]) or isinstance(value, bool):
             raise ConfigError(f"{where}: [sweep] {key} = {value!r}: expected "
                               f"{SETTINGS[key].__name__}")

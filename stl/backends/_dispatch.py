@@ -130,19 +130,3 @@ class Rules:
                 stack.append((node, True))
                 stack.extend((k, False) for k in reversed(node.children()) if id(k) not in done)
         return done[id(root)]
-        stack: list[tuple[S.Node, bool]] = [(root, False)]
-        while stack:
-            node, ready = stack.pop()
-            if node in memo:
-                continue
-            fn, wants = self._lookup(node)
-            if not wants:
-                memo[node] = fn(ctx, node)
-                continue
-            kids = node.children()
-            if ready:
-                memo[node] = fn(ctx, node, *[memo[k] for k in kids])
-            else:
-                stack.append((node, True))
-                stack.extend((k, False) for k in reversed(kids) if k not in memo)
-        return memo[root]

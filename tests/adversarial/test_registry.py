@@ -54,9 +54,9 @@ def test_loading_a_broken_plugin_names_the_exception(fake_entry_points):
 
 def test_unknown_plugin_lists_the_available_ones(fake_entry_points):
     # Only plugins that load are offered; the broken one is named as broken.
-    with pytest.raises(PluginError, match=r"unknown plugin 'toy_e'; did you mean 'toy_ep'\? "
-                                          r"\(available: toy_ep; broken, failing to import: "
-                                          r"broken \(ModuleNotFoundError\)\)"):
+    with pytest.raises(PluginError, match=r"unknown plugin 'toy_e' \(did you mean 'toy_ep'\?\); "
+                                          r"available: toy_ep; broken, failing to import: "
+                                          r"broken \(ModuleNotFoundError\)$"):
         load_plugin("toy_e")
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from adversarial.evaluation import evaluate
 from adversarial.policies import AttackerPopulation, Defender
 from adversarial.score import Score, progress_score, score_evaluation
-from adversarial.system import LOST
+from adversarial.system import Verdict
 
 
 def _evaluation(toy, toy_spec, cfg):
@@ -21,7 +21,7 @@ def _evaluation(toy, toy_spec, cfg):
 def test_score_is_the_worst_environment_on_states_not_lost(toy, toy_spec, fast_config):
     cfg = fast_config("n_test=64")
     ev, _ = _evaluation(toy, toy_spec, cfg)
-    keep = ev.codes != LOST
+    keep = ev.codes != Verdict.LOST
     assert 0 < keep.sum() < len(keep)  # the toy certifies some states lost, not all
     fractions, means = {}, {}
     for env in ev.environments:
@@ -40,7 +40,7 @@ def test_score_is_the_worst_environment_on_states_not_lost(toy, toy_spec, fast_c
 
 def test_all_lost_scores_nan_and_sorts_last(toy, toy_spec, fast_config):
     ev, _ = _evaluation(toy, toy_spec, fast_config())
-    ev.codes = np.full_like(ev.codes, LOST)
+    ev.codes = np.full_like(ev.codes, Verdict.LOST)
     score = score_evaluation(ev)
     assert math.isnan(score.value) and score.states == 0
     assert score.key() < Score(0.0, -5.0, "attacker", 1).key()

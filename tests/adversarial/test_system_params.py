@@ -143,7 +143,7 @@ def test_adveval_changes_only_what_the_plugin_allows(chain, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--system", "nn=3"], "unknown chain system parameter 'nn'; did you mean 'n'? (known: n, w_max)"),
+    (["--system", "nn=3"], "unknown chain system parameter 'nn' (did you mean 'n'?); known: n, w_max"),
     (["--system", "n=9"], "n = 9: expected an integer in [1, 8]"),
     (["--system", "n=two"], "n = 'two': expected int"),
     (["--system", "n"], "--system 'n': expected KEY=VALUE"),

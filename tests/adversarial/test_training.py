@@ -156,7 +156,7 @@ def test_ctrl_c_saves_a_checkpoint_and_stops(toy, toy_spec, fast_config, tmp_pat
 
 
 def test_unknown_scripted_environment(toy, toy_spec, fast_config):
-    with pytest.raises(ConfigError, match=r"no scripted environment 'puhs'; did you mean 'push'"):
+    with pytest.raises(ConfigError, match=r"no scripted environment 'puhs' \(did you mean 'push'\?\); available: "):
         Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", "scripted_envs=puhs"))
 
 

@@ -19,16 +19,7 @@ from typing import Any
 
 import torch
 
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 
 class PD(Controller):
@@ -112,8 +103,8 @@ class DoubleIntegrator(System):
 
     def certify(self, initial, steps):
         x, v = initial[:, 0].abs(), initial[:, 1]
-        codes = torch.full((initial.shape[0],), UNDETERMINED, dtype=torch.int64)
+        codes = torch.full((initial.shape[0],), Verdict.UNDETERMINED, dtype=torch.int64)
         # Net braking of at least 1 - 0.5 m/s^2 against any disturbance: stopping distance v^2.
-        codes[x + v**2 < 0.95] = VIABLE
-        codes[x > 1.0] = LOST
+        codes[x + v**2 < 0.95] = Verdict.VIABLE
+        codes[x > 1.0] = Verdict.LOST
         return codes

@@ -13,7 +13,7 @@ from adversarial.config import resolve_config
 from adversarial.errors import ConfigError
 from adversarial.evaluation import evaluate
 from adversarial.rollout import rollout
-from adversarial.system import LOST, Controller, Environment
+from adversarial.system import Controller, Environment, Verdict
 from adversarial.training import Trainer
 from stl.spec import load_spec
 from stl_adversarial_plugins.cartpole import (
@@ -325,10 +325,10 @@ def fast() -> CartPole:
 def test_certify_obvious_cases(system: CartPole, fast: CartPole) -> None:
     s = torch.cat([_state(), _state(x=0.0, v=1.0, theta=0.1, omega=1.0, target=-0.5),
                    _state(x=0.0, v=-1.0, theta=-0.1, omega=-1.0, target=0.5)])
-    assert fast.certify(s, 200).tolist() == [0, LOST, LOST]
+    assert fast.certify(s, 200).tolist() == [0, Verdict.LOST, Verdict.LOST]
     assert (system.certify(s, 200) == 0).all()  # at 1 m/s even these can be followed, for all we know
     assert (CartPole({"target_speed": 2.0, "integrator": "rk4"}).certify(s, 200) == 0).all()
-    assert (CartPole({"target_speed": 5.0}).certify(s, 200) == LOST).all()  # even the cart at rest
+    assert (CartPole({"target_speed": 5.0}).certify(s, 200) == Verdict.LOST).all()  # even the cart at rest
     assert fast.certify(s[:0], 200).shape == (0,)
 
 
@@ -355,7 +355,7 @@ def test_the_pole_mass_lemma_holds_along_trajectories(system: CartPole) -> None:
 def test_lost_states_defeat_every_controller_we_have(speed: float) -> None:
     system = CartPole({"target_speed": speed})
     initial = system.sample_initial(1000, torch.Generator().manual_seed(8), "test", F64)
-    lost = system.certify(initial, 200) == LOST
+    lost = system.certify(initial, 200) == Verdict.LOST
     assert lost.any()
     states = initial[lost]
     controllers = [*system.baselines().values(), _Force(None, 2, system), _Force(0.0),
@@ -367,7 +367,7 @@ def test_lost_states_defeat_every_controller_we_have(speed: float) -> None:
 
 
 def test_short_horizons_certify_fewer_lost_states(fast: CartPole, test_states) -> None:
-    short, long = (fast.certify(test_states, n) == LOST for n in (5, 200))
+    short, long = (fast.certify(test_states, n) == Verdict.LOST for n in (5, 200))
     assert (short <= long).all() and short.sum() < long.sum()
 
 

@@ -8,7 +8,7 @@ import torch
 
 from adversarial.errors import ConfigError
 from adversarial.rollout import rollout
-from adversarial.system import LOST, UNDETERMINED, VIABLE, Controller
+from adversarial.system import Controller, Verdict
 from stl_adversarial_plugins._vehicle import (
     CarModel,
     follower_can_keep_gap,
@@ -93,8 +93,8 @@ def test_sampling_is_seeded_and_in_range(system: Platoon) -> None:
 def test_bad_arguments_are_reported(system: Platoon) -> None:
     with pytest.raises(ValueError, match="split"):
         system.sample_initial(2, torch.Generator(), "valid")
-    with pytest.raises(ConfigError, match=r"unknown platoon system parameter 'mu' "
-                                          r"\(known: nu, g, v_max, clamp_leak\)"):
+    with pytest.raises(ConfigError, match=r"unknown platoon system parameter 'mu'; "
+                                          r"known: nu, g, v_max, clamp_leak$"):
         Platoon(params={"mu": 0.1})
     with pytest.raises(ConfigError, match=r"v_max = -1.0: expected a number in \(0, 1000\)"):
         Platoon(params={"v_max": "-1"})
@@ -239,17 +239,17 @@ def test_certify_obvious_cases(system: Platoon) -> None:
                       [2.5, 0.0, 0.0, 20.0],      # closing at 20 m/s on 2.5 m: crash
                       [11.0, 18.0, 0.0, 18.0]],   # already outside the band
                      dtype=F64)
-    assert system.certify(s, 200).tolist() == [VIABLE, LOST, LOST, LOST]
+    assert system.certify(s, 200).tolist() == [Verdict.VIABLE, Verdict.LOST, Verdict.LOST, Verdict.LOST]
     assert system.certify(s, 200).dtype == torch.int64
 
 
 def test_short_horizons_certify_more(system: Platoon) -> None:
     s = torch.tensor([[3.0, 20.0, 0.0, 15.0]], dtype=F64)  # lost in 10 s, but not within 0.5 s
-    assert system.certify(s, 10).item() == VIABLE
+    assert system.certify(s, 10).item() == Verdict.VIABLE
 
 
 def test_lost_states_defeat_every_follower_we_have(system: Platoon, test_states, codes) -> None:
-    lost = codes == LOST
+    lost = codes == Verdict.LOST
     assert lost.float().mean() > 0.6
     followers = dict(system.baselines())
     followers["full_throttle"] = _Constant(5.0)  # the best response to a full-throttle leader
@@ -263,7 +263,7 @@ def test_lost_states_defeat_every_follower_we_have(system: Platoon, test_states,
 
 
 def test_viable_states_survive_the_certificate_strategy(system: Platoon, test_states, codes) -> None:
-    viable = codes == VIABLE
+    viable = codes == Verdict.VIABLE
     assert viable.sum() >= 20
     ctrl = system.certificate_controller(test_states, 200)
     for env in system.scripted_environments().values():
@@ -286,7 +286,7 @@ class _RandomBangBang(Controller):
 
 
 def test_viable_states_survive_random_switching_leaders(system: Platoon, test_states, codes) -> None:
-    viable = codes == VIABLE
+    viable = codes == Verdict.VIABLE
     states = test_states[viable].repeat(8, 1)
     ctrl = system.certificate_controller(states, 200)
     run = rollout(system, ctrl, _RandomBangBang(0), states, 200)
@@ -307,7 +307,7 @@ def test_exact_test_agrees_with_the_monotone_one(system: Platoon) -> None:
 
 
 def test_undetermined_is_a_small_minority(codes) -> None:
-    assert (codes == UNDETERMINED).float().mean() < 0.05
+    assert (codes == Verdict.UNDETERMINED).float().mean() < 0.05
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import torch
 
 from adversarial.errors import ConfigError
 from adversarial.rollout import rollout
-from adversarial.system import LOST, VIABLE, Environment
+from adversarial.system import Environment, Verdict
 from stl_adversarial_plugins._powertrain import Powertrain, electric_power, load_table
 from stl_adversarial_plugins._vehicle import ElectricCar, run_open_loop
 from stl_adversarial_plugins.platoon_energy import LEADERS, SPEC_PATH, PlatoonEnergy, energy_summary
@@ -259,8 +259,8 @@ class _Switching(Environment):
 def test_certificate_strategy_survives_every_leader(system: PlatoonEnergy) -> None:
     s = system.sample_initial(300, torch.Generator().manual_seed(0), "test", F64)
     codes = system.certify(s, 200)
-    viable = s[codes == VIABLE][:120]
-    assert 0.2 < (codes == VIABLE).double().mean() < 0.5  # 311 / 1000 on the test seed 0
+    viable = s[codes == Verdict.VIABLE][:120]
+    assert 0.2 < (codes == Verdict.VIABLE).double().mean() < 0.5  # 311 / 1000 on the test seed 0
     ctrl = system.certificate_controller(viable, 200)
     envs = list(system.scripted_environments().values())
     envs += [_Switching(system.car, seed) for seed in range(2)]
@@ -273,7 +273,7 @@ def test_certificate_strategy_survives_every_leader(system: PlatoonEnergy) -> No
 def test_lost_states_are_lost_to_the_best_response(system: PlatoonEnergy) -> None:
     s = system.sample_initial(300, torch.Generator().manual_seed(0), "test", F64).numpy()
     codes = system.certify(torch.from_numpy(s), 200).numpy()
-    lost = s[codes == LOST]
+    lost = s[codes == Verdict.LOST]
     assert len(lost) > 100
     car, dt = system.car, system.dt
     # Against full throttle or full braking, the follower's best response (the same pedal) fails.

@@ -12,7 +12,7 @@ from adversarial.errors import ConfigError
 from adversarial.pid import PID
 from adversarial.policies import Defender
 from adversarial.rollout import rollout
-from adversarial.system import LOST, UNDETERMINED, VIABLE
+from adversarial.system import Verdict
 from stl_adversarial_plugins.platoon import Platoon
 from stl_adversarial_plugins.platoon_n import PerFollower, PlatoonN, string_stability
 
@@ -114,17 +114,17 @@ def certified():
 
 def test_certificates_compose_pair_by_pair(certified) -> None:
     sys, s, codes, pairs = certified
-    assert set(codes.unique().tolist()) <= {UNDETERMINED, VIABLE, LOST}
-    assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
-    assert ((codes == LOST) <= ((pairs[:, 0] == LOST) | (pairs == LOST).any(1))).all()
-    assert (codes == VIABLE).sum() > 0 and (codes == LOST).sum() > 0
+    assert set(codes.unique().tolist()) <= {Verdict.UNDETERMINED, Verdict.VIABLE, Verdict.LOST}
+    assert ((codes == Verdict.VIABLE) == (pairs == Verdict.VIABLE).all(1)).all()
+    assert ((codes == Verdict.LOST) <= ((pairs[:, 0] == Verdict.LOST) | (pairs == Verdict.LOST).any(1))).all()
+    assert (codes == Verdict.VIABLE).sum() > 0 and (codes == Verdict.LOST).sum() > 0
 
 
 @pytest.mark.parametrize("leader", ["full_throttle", "full_brake", "bang_bang", "random", "pulse"])
 def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: str) -> None:
     """Every follower running its two-car certificate strategy keeps every gap, against any leader."""
     sys, s, codes, _ = certified
-    viable = s[codes == VIABLE]
+    viable = s[codes == Verdict.VIABLE]
     pair_rows = sys.pair_states(viable).reshape(-1, 4)
     witness = PerFollower(Platoon().certificate_controller(pair_rows, 200), 4)
     run = rollout(sys, witness, sys.scripted_environments()[leader], viable, 200,
@@ -137,9 +137,9 @@ def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified
     """A LOST platoon's first follower fails even with the best two-car response (full throttle
     behind a full-throttle leader is the best a follower can do against an opening gap)."""
     sys, s, codes, pairs = certified
-    lost_first = s[(codes == LOST) & (pairs[:, 0] == LOST)]
+    lost_first = s[(codes == Verdict.LOST) & (pairs[:, 0] == Verdict.LOST)]
     np.testing.assert_array_equal(
-        Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), LOST)
+        Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), Verdict.LOST)
 
 
 # --- string stability ----------------------------------------------------------------------

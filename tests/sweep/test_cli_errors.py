@@ -42,3 +42,17 @@ def test_verdict_reports_ties_as_ties():
     assert _verdict(s(0.9, 1.0), s(0.5, 0.8)).startswith("the best configuration is better")
     assert _verdict(s(0.7, 1.0), s(0.5, 0.8)).startswith("tie")
     assert "too few seeds" in _verdict({"n": 1}, s(0, 1))
+
+
+def test_an_internal_error_is_one_line_with_exit_3(registered_toy, monkeypatch, capsys):
+    import adversarial.sweep.cli as cli
+
+    def broken(*_):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_run", broken)
+    monkeypatch.delenv("STL_ADVERSARIAL_DEBUG", raising=False)
+    assert main(["--plugin", "toy", "--seeds", "2"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("advsweep: internal error on --plugin toy --seeds 2: RuntimeError: a bug")
+    assert len(err.splitlines()) == 1

@@ -69,7 +69,7 @@ def test_bad_spaces(table, needle):
 
 def test_unknown_requirement_weight():
     space = parse_space({"space": {"weights": {"positon": 2.0}}})
-    with pytest.raises(ConfigError, match="no such requirement; did you mean 'position'"):
+    with pytest.raises(ConfigError, match=r"no such requirement \(did you mean 'position'\?\); requirements: "):
         space.check_weights(["position"])
 
 
