@@ -17,8 +17,9 @@ is always length / time of that run. ``ours / peer`` is the ratio of samples per
 
 Then a window sweep (``G[0,w]`` for w = 10 ... 10,000: our time should not grow with w, the
 peers' at two widths), and ``stl check`` end to end on a CSV, a Parquet and a Feather file of
-the full length (a subprocess: start-up, reading, monitoring, table; best of 2, wall and CPU
-seconds; Parquet and Feather need pyarrow).
+the full length (a subprocess: start-up, reading, monitoring, table; bytecode cached as for an
+installed package; best of 3 after one warm-up run, wall and CPU seconds, CPU counting every
+thread (pyarrow's CSV reader uses several); Parquet and Feather need pyarrow).
 
 Usage::
 
@@ -139,9 +140,14 @@ def _check_cli(signals, time_, formula: str, fmt: str = "csv") -> dict:
             except ImportError:
                 return {"error": "pyarrow is not installed"}
         cmd = [sys.executable, "-m", "stl.cli", "check", formula, str(csv)]
-        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        # Bytecode cached (in the temporary folder), as for an installed package (pip compiles
+        # it): with PYTHONDONTWRITEBYTECODE every start would compile stl's sources again.
+        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+                   PYTHONPYCACHEPREFIX=str(Path(tmp) / "pycache"))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        subprocess.run(cmd, capture_output=True, cwd=ROOT, env=env)  # writes the bytecode
         seconds = cpu = math.inf
-        for _ in range(2):
+        for _ in range(3):
             r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
             r1, t1 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()

@@ -59,7 +59,9 @@ def read_table(data: bytes, fmt: str, source: str) -> tuple[list[str], list[Any]
         if fmt == "parquet":
             import pyarrow.parquet as pq
 
-            table = pq.read_table(reader)
+            # ParquetFile, not read_table: read_table goes through pyarrow.dataset, which
+            # imports pandas (0.2 s) for a single file that ParquetFile reads the same.
+            table = pq.ParquetFile(reader).read()
         else:
             import pyarrow.feather as pf
 
@@ -86,21 +88,46 @@ def column_values(column: Any, name: str, col: int, source: str) -> np.ndarray:
     if column.null_count:
         row = int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0]) + 1
         raise TraceError(f"row {row}, column {name!r} (column {col}): empty value (null)", source=source)
-    return np.asarray(column.to_numpy(zero_copy_only=False), dtype=np.float64)
+    return _float64(column)
+
+
+def _float64(column: Any) -> np.ndarray:
+    """A null-free integer or floating pyarrow (chunked) array as one float64 array.
+
+    Read from the chunks' data buffers: pyarrow's own ``to_numpy`` imports pandas when pandas
+    is installed, which costs more than reading a million-row file.
+    """
+    import pyarrow as pa
+
+    chunks = getattr(column, "chunks", [column])
+    kind = column.type
+    code = "f" if pa.types.is_floating(kind) else "i" if pa.types.is_signed_integer(kind) else "u"
+    dtype = np.dtype(f"={code}{kind.bit_width // 8}")
+    parts = [
+        np.frombuffer(c.buffers()[1], dtype=dtype, count=len(c), offset=c.offset * dtype.itemsize)
+        for c in chunks
+        if len(c)
+    ]
+    if not parts:
+        return np.zeros(0)
+    if len(parts) == 1:
+        return parts[0].astype(np.float64)  # a copy: the file's buffer is not kept alive
+    return np.concatenate(parts, dtype=np.float64)
 
 
 # Below this size importing pyarrow costs more than NumPy's parse.
 CSV_MIN_BYTES = 4 << 20
 
 
-def csv_columns(body: bytes, end: int, ncols: int) -> list[np.ndarray] | None:
-    """The ``ncols`` float64 columns of the header-less CSV ``body[:end]``, or ``None``.
+def csv_columns(body: bytes | memoryview, ncols: int) -> list[np.ndarray] | None:
+    """The ``ncols`` float64 columns of the header-less CSV ``body``, or ``None``.
 
     ``None`` (fall back) when pyarrow is missing, the body is small, or anything does not
     parse as a finite float64 field by field (the caller's own reader then finds the error).
-    A blank line is a row of too few fields (or an empty field) here, so it falls back too.
+    pyarrow refuses a quoted field (quotes are plain characters here, never a number), a
+    blank one, and a blank line (a row of too few fields), so each of those falls back too.
     """
-    if end < CSV_MIN_BYTES or body.find(b'"', 0, end) >= 0 or not available():
+    if len(body) < CSV_MIN_BYTES or not available():
         return None
     import pyarrow as pa
     import pyarrow.csv as pc
@@ -108,7 +135,7 @@ def csv_columns(body: bytes, end: int, ncols: int) -> list[np.ndarray] | None:
     names = [f"c{i}" for i in range(ncols)]
     try:
         table = pc.read_csv(
-            pa.BufferReader(memoryview(body)[:end]),
+            pa.BufferReader(body),
             read_options=pc.ReadOptions(column_names=names),
             parse_options=pc.ParseOptions(
                 quote_char=False, escape_char=False, newlines_in_values=False,
@@ -122,7 +149,8 @@ def csv_columns(body: bytes, end: int, ncols: int) -> list[np.ndarray] | None:
         )
     except (pa.ArrowException, ValueError):
         return None
-    columns = [table.column(i).to_numpy() for i in range(ncols)]
-    if not all(np.isfinite(c).all() for c in columns):
+    columns = [_float64(table.column(i)) for i in range(ncols)]
+    # min and max are NaN if any value is, +-inf if any value is infinite: no mask allocated.
+    if not all(np.isfinite(c.min()) and np.isfinite(c.max()) for c in columns):
         return None
     return columns

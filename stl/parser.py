@@ -18,12 +18,11 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Mapping
 from typing import Any
 
-from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
+from lark import Token, Transformer_NonRecursive, Tree, v_args
 from lark.exceptions import (
     LarkError,
     UnexpectedCharacters,
@@ -35,6 +34,7 @@ from lark.lexer import PatternStr
 
 from stl import syntax as S
 from stl._functions import apply_scalar
+from stl._grammar import parser as _lark
 from stl._names import KEYWORDS, check_name, did_you_mean
 from stl._output import exact as _num
 from stl.errors import STLError, STLSyntaxError, UnknownNameError
@@ -57,20 +57,6 @@ _PREFIX = {"!", "not", "G", "always", "F", "eventually", "H", "historically", "O
 # Infix operators (after a complete operand).
 _INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since"}
 _INFIX_TERMINALS = {"CMP_OP", "ADD_OP", "MUL_OP"}
-
-
-@functools.lru_cache(maxsize=1)
-def _lark() -> Lark:
-    """The parser, built once from the packaged grammar."""
-    return Lark.open_from_package(
-        "stl",
-        "grammar.lark",
-        parser="lalr",
-        lexer="basic",
-        start=["formula", "spec"],
-        propagate_positions=True,
-        maybe_placeholders=True,
-    )
 
 
 def parse(

@@ -251,8 +251,11 @@ def _check_dt(dt: float | None, source: str) -> None:
         raise TraceError(f"the sampling period dt must be a positive number, got {dt!r}", source=source)
 
 
-def _split_header(data: bytes, source: str) -> tuple[bytes, bytes, int]:
-    """Split off the header; returns (header, body, file line of the header)."""
+def _split_header(data: bytes, source: str) -> tuple[bytes, memoryview, int]:
+    """Split off the header; returns (header, body, file line of the header).
+
+    The body is a view of ``data``: copying a large file's body costs as much as parsing it.
+    """
     if data.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte-order mark, as spreadsheets write it
         data = data[3:]
     if b"\r" in data:
@@ -267,8 +270,8 @@ def _split_header(data: bytes, source: str) -> tuple[bytes, bytes, int]:
     skipped = data[: len(data) - len(stripped)].count(b"\n")
     end = stripped.find(b"\n")
     if end < 0:
-        return stripped, b"", skipped + 1
-    return stripped[:end], stripped[end + 1 :], skipped + 1
+        return stripped, memoryview(b""), skipped + 1
+    return stripped[:end], memoryview(stripped)[end + 1 :], skipped + 1
 
 
 def _parse_header(header: bytes, line: int, source: str) -> list[str]:
@@ -315,7 +318,7 @@ def _is_number(text: str) -> bool:
 
 
 def _parse_body(
-    body: bytes, ncols: int, names: list[str], header_line: int, source: str
+    body: memoryview, ncols: int, names: list[str], header_line: int, source: str
 ) -> tuple[list[np.ndarray], np.ndarray]:
     """The ``ncols`` columns (each ``[T]``) and the file line of each row, ``[T]``."""
     end = len(body)
@@ -325,11 +328,12 @@ def _parse_body(
         raise TraceError("no data rows after the header", source=source, line=header_line)
     from stl import _arrow
 
-    # A field of blanks is an empty value, but NumPy's bulk parser reads it as -1.
-    blank = _has_blank_field(body, end)
-    columns = None if blank else _arrow.csv_columns(body, end, ncols)
+    # pyarrow refuses blank and quoted fields itself (then None), so it goes first.
+    columns = _arrow.csv_columns(body[:end], ncols)
     if columns is None:
-        body = body[:end]
+        body = bytes(body[:end])
+        # A field of blanks is an empty value, but NumPy's bulk parser reads it as -1.
+        blank = _has_blank_field(body, end)
         values = None if blank else _parse_body_fast(body, ncols)
         if values is None:
             values, lines = _parse_body_slow(body, ncols, names, header_line + 1, source)

@@ -129,7 +129,7 @@ def test_arrow_csv_values_identical(tmp_path, monkeypatch):
     real = _arrow.csv_columns
     monkeypatch.setattr(_arrow, "csv_columns", lambda *a: calls.append(1) or real(*a))
     fast = read_csv(path)
-    assert calls and real(path.read_bytes()[len("time,x,y\n"):], len(lines), 3) is not None
+    assert calls and real(path.read_bytes()[len("time,x,y\n"):].rstrip(), 3) is not None
     _numpy_only(monkeypatch)
     slow = read_csv(path)
     for name in ("x", "y"):
@@ -141,6 +141,7 @@ BAD_BODIES = [
     "0,1\n1,oops\n", "0,1\n1,\n", "0,1\n1, \n", "0,1\n1,1_0\n", "0,1\n1,nan\n", "0,1\n1,inf\n",
     "0,1\n1,1e999\n", "0,1\n1,2,3\n", "0,1\n1\n", "0,1\n\n1,2\n", "0,1\n1,\"2\"\n", "0,1\n0,2\n",
     "0,1\n1,\u0661\n", "0,1\n1,0x10\n", "0,1\n1,1.5e\n", "0,1\n1,2\n  \n", "0,1\n1,--2\n",
+    "0,1\n1,\t\n", "0,1\n1,\"2,5\"\n", "0,1\n  ,2\n",
 ]
 
 
