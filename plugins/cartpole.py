@@ -49,16 +49,7 @@ import torch
 
 from adversarial.plotting import Panel, plot_runs, spec_thresholds
 from adversarial.profiles import Profile, Scripted, bang_bang, constant, sine, smooth_random
-from adversarial.system import (
-    LOST,
-    UNDETERMINED,
-    VIABLE,
-    ActionSpace,
-    Controller,
-    Environment,
-    Signal,
-    System,
-)
+from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from ._vehicle import leaky_clamp
@@ -444,11 +435,11 @@ class CartPole(System):
             >>> CartPole({"target_speed": 0.5}).certify(s, 200).tolist()  # at rest: provably viable
             [1, 0]
         """
-        codes = np.full(initial.shape[0], UNDETERMINED, dtype=np.int64)
+        codes = np.full(initial.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
         if self.params.integrator == "euler" and initial.shape[0]:
             s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, len(self.state_names))
-            codes[self.viable(s, steps)] = VIABLE
-            codes[self._lost(s, steps)] = LOST
+            codes[self.viable(s, steps)] = Verdict.VIABLE
+            codes[self._lost(s, steps)] = Verdict.LOST
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
 
     def viable(self, s: np.ndarray, steps: int) -> np.ndarray:

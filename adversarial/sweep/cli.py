@@ -32,11 +32,11 @@ import math
 import os
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stl._main import guarded
 from stl.errors import STLError
 
 __all__ = ["main"]
@@ -148,6 +148,18 @@ def _max_iterations(space: Any, cfg: Any) -> int:
         if dim.key == "iterations":
             return int(max(float(v) for v in dim.values))
     return cfg.iterations
+
+
+def _curriculum_end(space: Any, cfg: Any, max_iterations: int) -> int:
+    """The latest iteration at which any trial's horizon curriculum ends (0: no curriculum)."""
+    fixed = space.fixed if space is not None else {}
+    dims = {d.key: d for d in space.dimensions} if space is not None else {}
+    if (cfg.H_max is None or cfg.H_max == cfg.H) and "H_max" not in dims and "H_max" not in fixed:
+        return 0
+    fractions = [float(fixed.get("curriculum_fraction", cfg.curriculum_fraction))]
+    if "curriculum_fraction" in dims:
+        fractions += [float(v) for v in dims["curriculum_fraction"].values]
+    return round(min(1.0, max(fractions)) * max_iterations)
 
 
 def _interrupted(grid: Any, expected: int) -> bool:
@@ -273,15 +285,18 @@ def _sweep(ctx: Any) -> int:
         raise _BadInput("grid dimensions need --search random (Optuna samples; it does not grid)")
     base = _base_point(space, ctx.cfg, ctx.spec)
     setup = _setup(ctx, ctx.out, [], ctx.fixed_weights)
+    max_it = _max_iterations(space, ctx.cfg)
     exp = Experiment(directory=ctx.out, name="sweep", setup=setup, param_space=space.to_tune(),
                      trials=trials, search=search, seed=ctx.cfg.seed,
                      early_stopping=not args.no_early_stop,
-                     max_iterations=_max_iterations(space, ctx.cfg), cpus=args.cpus_per_trial,
+                     max_iterations=max_it, curriculum_end=_curriculum_end(space, ctx.cfg, max_it),
+                     cpus=args.cpus_per_trial,
                      gpus=args.gpus_per_trial, max_concurrent=args.max_concurrent,
                      points=(base,) if base else (), total=trials * grid)
     print(f"sweep of {args.plugin}: {trials * grid} trials, {search} search, "
-          f"{'ASHA early stopping' if exp.early_stopping and ctx.eval_every else 'no early stopping'}"
-          f"; output {ctx.out}" + ("; the first trial is the base configuration" if base else ""))
+          + (f"ASHA early stopping from iteration {exp.grace_period}" if exp.grace_period
+             else "no early stopping")
+          + f"; output {ctx.out}" + ("; the first trial is the base configuration" if base else ""))
     start = time.perf_counter()
     results = run_experiment(exp, resume=ctx.resume, quiet=not args.debug)
     wall = time.perf_counter() - start
@@ -298,6 +313,9 @@ def _sweep(ctx: Any) -> int:
         best = done[0]
         path = best_toml(best, keys, ctx.out)
         print(f"best: trial {best.trial}, score {best.score:.3f}; configuration: {path}")
+        if best.weak_attacker:
+            print("note: every finished trial's attacker falsified fewer test states than the best "
+                  "scripted environment, so every score is an upper bound")
         ranked = influence(rows, space.dimensions)
         plot = plot_influence(rows, ranked, ctx.out / "plots" / "influence.png")
         if ranked:
@@ -372,21 +390,15 @@ def _verdict(best: dict[str, float], base: dict[str, float]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``advsweep``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return guarded(PROG, lambda: _main(argv), inputs=[" ".join(argv)], debug="--debug" in argv)
+
+
+def _main(argv: list[str]) -> int:
     from adversarial.errors import TrainingError
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv or os.environ.get("STL_ADVERSARIAL_DEBUG") == "1"
     try:
         args, saved, resume = _settings(argv)
         return _run(args, saved, resume)
     except (_BadInput, STLError, TrainingError, OSError) as err:
         return _fail(err)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # a bug: one line, the traceback on request
-        if debug:
-            traceback.print_exc()
-        print(f"{PROG}: error: internal error: {type(err).__name__}: {' '.join(str(err).split())}"
-              " (run with --debug for the traceback)", file=sys.stderr)
-        return 3
