@@ -9,14 +9,15 @@
   (``scenarios/defender-1.csv`` of the run's report), with what the baseline does from that
   state against the same attacker actions replayed open loop.
 
-It also prints the run's results as the markdown tables of docs/results.md: the satisfied
-fraction per requirement, controller x environment (test set "all": at the default target speed
-no test state is certified lost), and, per requirement, the share of test states each
-environment falsifies.
+It also evaluates the run (as ``adveval``: the attacker adapted to each controller) and prints
+the markdown tables of docs/results.md: the satisfied fraction per requirement and of both
+together, controller x environment, on the test states not certified lost, and per controller
+the share of states the attacker falsifies beside the best scripted environment's.
 
 Usage::
 
     python benchmarks/cartpole_figures.py RUN_DIR [--env reversals] [--out docs/figures/cartpole]
+        [--tables-only | --no-tables] [--adapt-steps N]
 
 The Fig. 4 equivalents (robustness scatter, defender vs each baseline, per requirement) are the
 run's own ``plots/scatter_<requirement>.png``.
@@ -39,7 +40,7 @@ from adversarial.evaluation import _requirement_scores  # noqa: E402
 from adversarial.objective import combine  # noqa: E402
 from adversarial.policies import DefenderController  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
-from adversarial.system import Environment  # noqa: E402
+from adversarial.system import Environment, Verdict  # noqa: E402
 
 BASELINE = "lqr_smc"
 
@@ -77,24 +78,36 @@ def _save(system, spec, time, runs, title: str, path: Path) -> None:
     print(f"wrote {path}")
 
 
-def tables(run_dir: Path) -> None:
-    """Print the report's satisfied fractions (test set "all") as markdown, one table per requirement."""
-    import json
+def tables(trainer, adapt_steps: int | None = None) -> None:
+    """Evaluate the run (as ``adveval`` does) and print, as markdown, the satisfied fraction per
+    requirement and of both together, controller x environment, and per controller the share of
+    test states the adapted attacker falsifies (some requirement violated) beside the best
+    scripted environment's. ``adapt_steps`` overrides the run's ``eval_attacker_steps``."""
+    from adversarial.evaluation import evaluate
 
-    rows = [r for r in json.loads((run_dir / "report.json").read_text())["evaluation"] if r["test_set"] == "all"]
-    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
-    envs = list(dict.fromkeys(r["environment"] for r in rows))
-    for req in dict.fromkeys(r["requirement"] for r in rows):
-        sat = {(r["controller"], r["environment"]): r["satisfied_fraction"] for r in rows if r["requirement"] == req}
-        print(f"\n{req}: satisfied fraction\n")
-        print("| controller | " + " | ".join(envs) + " |")
-        print("|---|" + "---:|" * len(envs))
-        for c in ctrls:
-            print(f"| {c} | " + " | ".join(f"{sat[c, e]:.3f}" for e in envs) + " |")
-        print(f"\n{req}: falsified share (1 - satisfied); attacker vs the best scripted environment\n")
-        for c in ctrls:
-            best = max((1 - sat[c, e], e) for e in envs if e != "attacker")
-            print(f"- {c}: attacker {1 - sat[c, 'attacker']:.3f}, best scripted {best[1]} {best[0]:.3f}")
+    cfg = trainer.config if adapt_steps is None else trainer.config.replace(eval_attacker_steps=adapt_steps)
+    ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, cfg)
+    keep = ev.codes != Verdict.LOST
+    print(f"certified: {ev.certification}; rows: the {int(keep.sum())} states not certified lost; "
+          f"attacker adapted {cfg.eval_attacker_steps} steps to each controller")
+    ok = {pair: np.stack([r >= 0 for r in res.robustness.values()]) for pair, res in ev.pairs.items()}
+    names = list(trainer.spec.requirements)
+    for i, label in [*((i, r.name) for i, r in enumerate(names)), (None, "both requirements")]:
+        print(f"\n{label}: satisfied fraction\n")
+        print("| controller | " + " | ".join(ev.environments) + " |")
+        print("|---|" + "---:|" * len(ev.environments))
+        for c in ev.controllers:
+            cells = []
+            for e in ev.environments:
+                flags = ok[c, e].all(axis=0) if i is None else ok[c, e][i]
+                cells.append(f"{flags[keep].mean():.3f}")
+            print(f"| {c} | " + " | ".join(cells) + " |")
+    print("\nfalsified (some requirement violated): attacker vs the best scripted environment\n")
+    for c in ev.controllers:
+        rate = {e: 1 - ok[c, e].all(axis=0)[keep].mean() for e in ev.environments}
+        best = max((v, e) for e, v in rate.items() if e != "attacker")
+        verdict = "at least as strong" if rate["attacker"] >= best[0] else "WEAKER"
+        print(f"- {c}: attacker {rate['attacker']:.3f}, best scripted {best[1]} {best[0]:.3f} ({verdict})")
 
 
 def main() -> None:
@@ -103,12 +116,16 @@ def main() -> None:
     ap.add_argument("--env", default="reversals")
     ap.add_argument("--out", type=Path, default=Path("docs/figures/cartpole"))
     ap.add_argument("--tables-only", action="store_true")
+    ap.add_argument("--no-tables", action="store_true", help="figures only (skip the evaluation)")
+    ap.add_argument("--adapt-steps", type=int, default=None,
+                    help="attacker adaptation steps per controller (default: the run's)")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    tables(args.run_dir)
+    trainer, _ = _open_run(args.run_dir)
+    if not args.no_tables:
+        tables(trainer, args.adapt_steps)
     if args.tables_only:
         return
-    trainer, _ = _open_run(args.run_dir)
     system, spec, cfg = trainer.system, trainer.spec, trainer.config
     args.out.mkdir(parents=True, exist_ok=True)
     initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test", torch.float64)

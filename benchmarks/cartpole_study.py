@@ -12,6 +12,10 @@ Usage::
 
     python benchmarks/cartpole_study.py tune  [--speed 1.0] [--states 100]
     python benchmarks/cartpole_study.py speed [--states 100]
+    python benchmarks/cartpole_study.py witness [--states 1000]
+
+``witness``: for a grid of linear witnesses (LQR tunings, and how much of the target's velocity
+they use), how many test states ``CartPole.viable`` proves VIABLE at 0.5, 0.75 and 1 m/s.
 
 Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
 """
@@ -24,6 +28,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -152,9 +157,28 @@ def _report(label: str, grid: list[dict], res: torch.Tensor, top: int, keep=None
         print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
 
 
+def witness_study(states: int, top: int) -> None:
+    """VIABLE test states per linear witness (LQR tunings x uses of v_target) at several speeds."""
+    speeds = (0.5, 0.75, 1.0)
+    systems = [CartPole({"target_speed": V}) for V in speeds]
+    initial = systems[0].sample_initial(states, torch.Generator().manual_seed(2021), "test",
+                                        torch.float64).numpy()
+    rows = []
+    for q in itertools.product((1, 3, 10, 30), (1, 3, 10, 30), (10, 100, 1000), (0.1, 1, 10)):
+        for r in (0.1, 1.0):
+            K = systems[0].lqr_gain(q, r)
+            for beta in (0.0, 0.5, 1.0):  # f = -K (dist, v - beta v_target, theta, omega)
+                k5 = np.append(K, -beta * K[1])
+                rows.append((q, r, beta, [int(sys_.viable(initial, STEPS, k5).sum()) for sys_ in systems]))
+    print(f"## linear witnesses: {len(rows)}; VIABLE test states of {states} at " + ", ".join(f"{v:g}" for v in speeds) + " m/s")
+    for q, r, beta, counts in sorted(rows, key=lambda t: (-t[3][0] - t[3][1], -t[3][2]))[:top]:
+        print(f"q={q} r={r} beta={beta}: {counts}")
+    print(f"most at 1 m/s: {max(t[3][2] for t in rows)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=("tune", "speed"))
+    ap.add_argument("what", choices=("tune", "speed", "witness"))
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--states", type=int, default=100)
     ap.add_argument("--top", type=int, default=5)
@@ -162,7 +186,8 @@ def main() -> None:
     torch.set_num_threads(1)
     if args.what == "tune":
         system = CartPole({"target_speed": args.speed})
-        initial = system.sample_initial(args.states, torch.Generator().manual_seed(1), "train", torch.float64)
+        # The paper's distribution (the "test" split's; the train split adds mid-chase states).
+        initial = system.sample_initial(args.states, torch.Generator().manual_seed(1), "test", torch.float64)
         cases = tune_cases()
         grid = lqr_grid()
         res = score(system, grid, initial, cases)
@@ -172,6 +197,8 @@ def main() -> None:
         res = score(system, grid, initial, cases)
         _report("LQR + sliding mode + position correction", grid, res, args.top)
         _report("... with an active sliding-mode term", grid, res, args.top, lambda g: g["smc_gain"] > 0)
+    elif args.what == "witness":
+        witness_study(args.states, args.top)
     else:
         halves = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
         print("| V [m/s] | mu | " + " | ".join(f"P/2 = {h:g} s" for h in halves) + " | runaway |")

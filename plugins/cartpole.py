@@ -442,8 +442,11 @@ class CartPole(System):
             codes[self._lost(s, steps)] = Verdict.LOST
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
 
-    def viable(self, s: np.ndarray, steps: int) -> np.ndarray:
+    def viable(self, s: np.ndarray, steps: int, gains: np.ndarray | None = None) -> np.ndarray:
         """Which states ``[N, 8]`` :class:`LinearWitness` provably keeps in both bands for ``steps`` steps.
+
+        ``gains``: another linear witness ``k [5]``, ``f = -k . (x - target, v, theta, omega,
+        v_target)`` (default :meth:`LinearWitness.gains`; the study that chose it passes others).
 
         The witness's closed loop on ``z = (x - target, v, theta, omega, v_target)``, linearised
         at the upright rest with friction ``mu_max / 2``, is ``z' = M z + G u + E1 d_a + E2 d_p``:
@@ -464,7 +467,7 @@ class CartPole(System):
             return np.zeros(s.shape[0], dtype=bool)
         mu0 = p.mu_max / 2
         A, B = linearise(p, dt, mu0)
-        k5 = LinearWitness.gains(self)
+        k5 = LinearWitness.gains(self) if gains is None else np.asarray(gains, dtype=np.float64)
         M = np.zeros((5, 5))
         M[:4, :4] = A
         M[:4, :] -= np.outer(B[:, 0], k5)
