@@ -6,7 +6,8 @@ module is what a third-party plugin would look like: one :class:`adversarial.sys
 subclass plus its baselines and scripted environments. Shared physics lives in private modules
 (``stl_adversarial_plugins._vehicle``: longitudinal car dynamics and follower reachability;
 ``stl_adversarial_plugins._powertrain``: the electric motor's torque limit and efficiency map,
-package data in ``data/``), imported relatively. The specs the plugins ship live in ``specs/`` at
+package data in ``data/``; ``stl_adversarial_plugins._chain``: reachability of a chain of
+followers, a linear program with a safe bound), imported relatively. The specs the plugins ship live in ``specs/`` at
 the repository root and are installed as the data package ``stl_adversarial_plugins.specs`` (see
 :func:`spec_file`).
 

@@ -81,15 +81,15 @@ from ._vehicle import (
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["LEADERS", "LagFollower", "Platoon", "PlatoonParams", "leader_profiles"]
+__all__ = ["CERT_TOL", "LEADERS", "LOST_LEADERS", "LagFollower", "Platoon", "PlatoonParams", "leader_profiles"]
 
 #: The spec shipped with the plugin: specs/platoon.stl, package data once installed.
 SPEC_PATH = spec_file("platoon.stl")
 
 GAP_MIN, GAP_MAX = 2.0, 10.0
-# Slack of the certificates [m]: a state is LOST only if every follower leaves the band by more
-# than this, VIABLE only if the strategy stays inside with this margin (absorbs round-off).
-_CERT_TOL = 1e-6
+#: Slack of the certificates [m]: a state is LOST only if every follower leaves the band by more
+#: than this, VIABLE only if the strategy stays inside with this margin (absorbs round-off).
+CERT_TOL = 1e-6
 # Open-loop prefixes tried before lag matching (see docs/platoon.md, "Viable states"): none, or
 # full brake, friction compensation or full throttle for 1 or 3 steps.
 _PREFIX_STEPS = (1, 3)
@@ -313,7 +313,7 @@ class Platoon(System):
         accel, prefix, offset = (np.asarray(c) for c in zip(*grid))
         lo_fb, _ = lag_follower_gap_range(x_fb, v_fb, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
         _, hi_ft = lag_follower_gap_range(x_ft, v_ft, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
-        safe = (lo_fb > GAP_MIN + _CERT_TOL) & (hi_ft < GAP_MAX - _CERT_TOL) & ok_now[:, None]
+        safe = (lo_fb > GAP_MIN + CERT_TOL) & (hi_ft < GAP_MAX - CERT_TOL) & ok_now[:, None]
         viable = safe.any(axis=1)
         choice = np.where(viable, safe.argmax(axis=1), 0)
         codes[viable] = VIABLE
@@ -325,23 +325,23 @@ class Platoon(System):
         """Which states (among ``candidates``) some fixed leader defeats whatever the follower does."""
         car, dt = self.car, self.dt
         gap0 = s[:, 0] - s[:, 2]
-        lost = candidates & ((gap0 < GAP_MIN - _CERT_TOL) | (gap0 > GAP_MAX + _CERT_TOL))
+        lost = candidates & ((gap0 < GAP_MIN - CERT_TOL) | (gap0 > GAP_MAX + CERT_TOL))
         # Fast monotone tests: against full throttle no follower is further ahead than one at full
         # throttle; against full brake none is further behind than one at full brake.
         for a in (car.a_max, car.a_min):
             x_l, _ = run_accelerations(s[:, 0], s[:, 1], np.full(steps, a), car, dt)
             x_f, _ = run_accelerations(s[:, 2], s[:, 3], np.full(steps, a), car, dt)
             gap = x_l - x_f
-            lost |= candidates & ((gap > GAP_MAX + _CERT_TOL) if a > 0 else (gap < GAP_MIN - _CERT_TOL)).any(1)
+            lost |= candidates & ((gap > GAP_MAX + CERT_TOL) if a > 0 else (gap < GAP_MIN - CERT_TOL)).any(1)
         # Exact test (both bounds at once) against a few fixed leaders, for the rest.
         rest = np.flatnonzero(candidates & ~lost)
         if rest.size:
             leaders = [run_accelerations(s[rest, 0], s[rest, 1],
                                          p.sequence(steps, dt, car.a_min, car.a_max), car, dt)[0]
-                       for p in _LOST_PROFILES]
+                       for p in LOST_LEADERS]
             for j, i in enumerate(rest):
                 lost[i] = any(
-                    not follower_can_keep_gap(x_l[j], s[i, 2], s[i, 3], car, dt, GAP_MIN, GAP_MAX, _CERT_TOL)
+                    not follower_can_keep_gap(x_l[j], s[i, 2], s[i, 3], car, dt, GAP_MIN, GAP_MAX, CERT_TOL)
                     for x_l in leaders
                 )
         return lost
@@ -445,7 +445,7 @@ def leader_profiles(car: CarModel) -> dict[str, Profile]:
 #: Names of the scripted leaders, in report order.
 LEADERS = tuple(leader_profiles(CarModel()))
 
-# Fixed leaders tried by the exact LOST test (after the monotone tests): bang-bang starting
-# either way, and full throttle for 3 s then full brake.
-_LOST_PROFILES = (full_high(), full_low(), bang_bang(1.0), bang_bang(1.0, first="low"),
+#: Fixed leaders tried by the exact LOST tests (after the monotone tests): full throttle, full
+#: brake, bang-bang starting either way, and full throttle for 3 s then full brake.
+LOST_LEADERS = (full_high(), full_low(), bang_bang(1.0), bang_bang(1.0, first="low"),
                   schedule([(3.0, "high"), (math.inf, "low")], repeat=False))

@@ -57,7 +57,17 @@ from adversarial.system import (
 )
 
 from . import spec_file
-from .platoon import GAP_MAX, GAP_MIN, Platoon, PlatoonParams, leader_profiles
+from ._chain import chain_violation
+from ._vehicle import run_accelerations
+from .platoon import (
+    CERT_TOL,
+    GAP_MAX,
+    GAP_MIN,
+    LOST_LEADERS,
+    Platoon,
+    PlatoonParams,
+    leader_profiles,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -276,10 +286,11 @@ class PlatoonN(System):
 
         VIABLE: every pair is VIABLE for the two-car certificate, which holds against *every*
         admissible leader; a follower running its certificate strategy is such a leader for the
-        car behind it, so all followers together keep every gap (docs/platoon-n.md). LOST: the
-        first pair is LOST (its leader is the attacker, and a fixed leader behaviour defeats every
-        first follower), or some gap starts outside ``[2, 10]``. Pairs further back are never
-        called lost on their own: their leader is a defended car.
+        car behind it, so all followers together keep every gap (docs/platoon-n.md). LOST: some
+        gap starts outside ``[2, 10]``, or the first pair is LOST (a fixed leader behaviour
+        defeats every first follower), or :meth:`chain_lost`: against one of the fixed leaders
+        of :data:`stl_adversarial_plugins.platoon.LOST_LEADERS`, no joint behaviour of all the
+        followers keeps every gap, even knowing the leader's future.
 
         Returns:
             int64 ``[N]`` codes on ``initial``'s device.
@@ -290,7 +301,42 @@ class PlatoonN(System):
         outside = ((gaps < GAP_MIN) | (gaps > GAP_MAX)).any(-1)
         codes[(pairs == VIABLE).all(-1)] = VIABLE
         codes[(pairs[:, 0] == LOST) | outside] = LOST
+        rest = torch.nonzero(codes == UNDETERMINED).flatten()
+        if rest.numel():
+            lost = torch.as_tensor(self.chain_lost(initial[rest], steps) >= 0, device=initial.device)
+            codes[rest[lost]] = LOST
         return codes
+
+    def chain_lost(self, initial: torch.Tensor, steps: int) -> np.ndarray:
+        """Per initial state ``[N, 2n]`` (gaps inside the band at sample 0), the index into
+        :data:`~stl_adversarial_plugins.platoon.LOST_LEADERS` of a fixed leader against which
+        *every* joint behaviour of the followers leaves ``[2, 10]`` by more than the
+        certificates' tolerance at some sample ``1 .. steps``, or -1 where none is found.
+
+        The proof is a linear program per state and leader, with a rigorous dual bound
+        (:func:`stl_adversarial_plugins._chain.chain_violation`; docs/platoon-n.md).
+
+        Example:
+            >>> sys = PlatoonN({"cars": 3})  # pair 1 viable; pair 2 lost if car 1 sped away
+            >>> s = torch.tensor([[12.0, 19.0, 6.0, 18.0, 0.0, 16.0]], dtype=torch.float64)
+            >>> sys.certify_pairs(s, 200).tolist(), sys.chain_lost(s, 200).tolist()
+            ([[1, 2]], [0])
+        """
+        s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, 2 * self.cars)
+        x, v = s[:, 0::2], s[:, 1::2]
+        car, dt = self.car, self.dt
+        found = np.full(s.shape[0], -1, dtype=np.int64)
+        for j, profile in enumerate(LOST_LEADERS):
+            todo = np.flatnonzero(found < 0)
+            if not todo.size:
+                break
+            x_lead, _ = run_accelerations(x[todo, 0], v[todo, 0],
+                                          profile.sequence(steps, dt, car.a_min, car.a_max), car, dt)
+            for row, i in enumerate(todo):
+                bound, _ = chain_violation(x_lead[row], x[i, 1:], v[i, 1:], car, dt, GAP_MIN, GAP_MAX)
+                if bound > CERT_TOL:
+                    found[i] = j
+        return found
 
     # --- presentation ---------------------------------------------------------------------
 

@@ -10,10 +10,13 @@ import torch
 from adversarial.checks import check_system
 from adversarial.errors import ConfigError
 from adversarial.pid import PID
-from adversarial.policies import Defender
+from adversarial.policies import Defender, DefenderController
+from adversarial.profiles import Scripted
 from adversarial.rollout import rollout
 from adversarial.system import LOST, UNDETERMINED, VIABLE
-from stl_adversarial_plugins.platoon import Platoon
+from stl_adversarial_plugins._chain import chain_violation
+from stl_adversarial_plugins._vehicle import CarModel, follower_can_keep_gap, run_accelerations
+from stl_adversarial_plugins.platoon import LOST_LEADERS, Platoon
 from stl_adversarial_plugins.platoon_n import PerFollower, PlatoonN, string_stability
 
 F64 = torch.float64
@@ -116,7 +119,7 @@ def test_certificates_compose_pair_by_pair(certified) -> None:
     sys, s, codes, pairs = certified
     assert set(codes.unique().tolist()) <= {UNDETERMINED, VIABLE, LOST}
     assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
-    assert ((codes == LOST) <= ((pairs[:, 0] == LOST) | (pairs == LOST).any(1))).all()
+    assert ((pairs[:, 0] == LOST) <= (codes == LOST)).all()
     assert (codes == VIABLE).sum() > 0 and (codes == LOST).sum() > 0
 
 
@@ -133,11 +136,105 @@ def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: 
     assert (sig["d_min"] > 2).all() and (sig["d_max"] < 10).all()
 
 
+def test_certificates_of_the_whole_chain(certified) -> None:
+    """LOST covers the first pair's certificate and adds chain-lost states; VIABLE is unchanged."""
+    sys, s, codes, pairs = certified
+    chain = (codes == LOST) & (pairs[:, 0] != LOST)
+    assert chain.sum() > 0  # the chain program certifies states the first pair alone does not
+    assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
+    viable = s[codes == VIABLE][:4]
+    assert (sys.chain_lost(viable, 200) == -1).all()  # a proof of both would be a contradiction
+
+
+def _controllers(sys: PlatoonN, states: torch.Tensor) -> dict:
+    pair_rows = sys.pair_states(states).reshape(-1, 4)
+    witness = PerFollower(Platoon().certificate_controller(pair_rows, 200), sys.cars)
+    net = Defender(sys, (16,), generator=torch.Generator().manual_seed(3), dtype=F64)
+    return {**sys.baselines(), "certificate": witness, "network": DefenderController(net)}
+
+
+def test_chain_lost_states_are_falsified_by_their_leader_against_every_controller(certified) -> None:
+    sys, s, codes, pairs = certified
+    lost = s[(codes == LOST) & (pairs[:, 0] != LOST)]
+    which = sys.chain_lost(lost, 200)
+    assert (which >= 0).all()
+    for name, controller in _controllers(sys, lost).items():
+        for j in np.unique(which):
+            rows = torch.as_tensor(which == j)
+            env = Scripted(sys, "attacker", {"a0": LOST_LEADERS[j]})
+            run = rollout(sys, controller, env, lost[rows], 200)
+            sig = sys.signal_values(run.states)
+            kept = (sig["d_min"] >= 2).all(-1) & (sig["d_max"] <= 10).all(-1)
+            assert not kept.any(), (name, j)
+
+
+def _violation(gaps: np.ndarray) -> np.ndarray:
+    return np.maximum(np.maximum(2.0 - gaps, gaps - 10.0), 0.0).max(axis=(-1, -2))
+
+
+def test_chain_program_is_exact_for_one_follower() -> None:
+    """For one follower the bound is the exact two-car reachability (the polygons of
+    ``follower_can_keep_gap``, an independent algorithm): below it the band cannot be kept,
+    just above it it can."""
+    car, dt = CarModel(), 0.05
+    s = Platoon().sample_initial(24, torch.Generator().manual_seed(4), "test", F64).numpy()
+    seen = 0
+    for profile in LOST_LEADERS[:3]:
+        x_l, _ = run_accelerations(s[:, 0], s[:, 1], profile.sequence(200, dt, -5.0, 5.0), car, dt)
+        for i in range(len(s)):
+            bound, _ = chain_violation(x_l[i], s[i, 2:3], s[i, 3:4], car, dt, 2.0, 10.0)
+            assert follower_can_keep_gap(x_l[i], s[i, 2], s[i, 3], car, dt, 2.0, 10.0, bound + 1e-5)
+            if bound > 1e-6:
+                seen += 1
+                assert not follower_can_keep_gap(x_l[i], s[i, 2], s[i, 3], car, dt, 2.0, 10.0,
+                                                 bound - 1e-6)
+    assert seen > 5
+
+
+def test_chain_program_against_brute_force_on_small_chains() -> None:
+    """Three cars, four long steps: the bound never exceeds the violation of any follower
+    behaviour (all 3^8 bang-coast-bang sequences tried), and the program's own follower speeds,
+    replayed through the car model, achieve the bound (the program is the simulator)."""
+    car, dt, steps = CarModel(), 0.5, 4
+    gen = np.random.default_rng(7)
+    grid = torch.tensor([car.a_min, car.friction, car.a_max], dtype=F64)
+    combos = torch.cartesian_prod(*[torch.arange(3)] * (2 * steps)).reshape(-1, steps, 2)
+    positive = 0
+    for trial in range(16):
+        gaps, v = gen.uniform(2.2, 9.8, 2), gen.uniform(10.0, 25.0, 3)
+        x = np.array([gaps.sum(), gaps[1], 0.0])
+        leader = LOST_LEADERS[trial % 2].sequence(steps, dt, car.a_min, car.a_max)
+        x_l, _ = run_accelerations(x[:1], v[:1], leader, car, dt)
+        bound, speeds = chain_violation(x_l[0], x[1:], v[1:], car, dt, 2.0, 10.0)
+        # brute force: every sequence of grid accelerations for both followers
+        xs = torch.tensor(x[1:], dtype=F64).expand(len(combos), 2)
+        vs = torch.tensor(v[1:], dtype=F64).expand(len(combos), 2)
+        gaps_bf = []
+        for k in range(steps):
+            xs, vs = car.advance(xs, vs, grid[combos[:, k]], dt)
+            front = torch.cat((torch.full_like(xs[:, :1], float(x_l[0, k + 1])), xs[:, :1]), dim=1)
+            gaps_bf.append((front - xs).numpy())
+        brute = _violation(np.stack(gaps_bf, axis=1)).min()
+        # the program's witness, replayed with the actions that reach its speeds
+        xw, vw = torch.tensor(x[1:], dtype=F64), torch.tensor(v[1:], dtype=F64)
+        gaps_w = []
+        for k in range(steps):
+            target = torch.as_tensor(speeds[:, k], dtype=F64)
+            xw, vw = car.advance(xw, vw, car.action_for_speed(vw, target, dt), dt)
+            gaps_w.append((torch.cat((torch.tensor([x_l[0, k + 1]], dtype=F64), xw[:1])) - xw).numpy())
+        witness = _violation(np.stack(gaps_w)[None])
+        assert bound <= witness + 1e-9 and bound <= brute + 1e-9
+        assert witness - bound < 1e-6
+        positive += bound > 1e-3
+    assert 3 <= positive <= 13  # both lost and keepable chains were tried
+
+
 def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified) -> None:
     """A LOST platoon's first follower fails even with the best two-car response (full throttle
     behind a full-throttle leader is the best a follower can do against an opening gap)."""
     sys, s, codes, pairs = certified
     lost_first = s[(codes == LOST) & (pairs[:, 0] == LOST)]
+    assert len(lost_first) > 0
     np.testing.assert_array_equal(
         Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), LOST)
 
