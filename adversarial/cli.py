@@ -182,7 +182,8 @@ def _load_spec(path: str | Path, system: Any) -> Any:
 
 
 def _print_table(report: dict[str, Any]) -> None:
-    """One small table per (requirement, test set): controllers x environments -> satisfied share.
+    """The worst case over the environments per test set (controllers x requirements), then one
+    small table per (requirement, test set): controllers x environments -> satisfied share.
 
     The full rows (mean and min robustness too) are in report.md and report.json; the terminal
     gets the figure people look for first.
@@ -190,16 +191,16 @@ def _print_table(report: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from adversarial.report import satisfaction_tables
+    from adversarial.report import satisfaction_tables, worst_case_tables
 
     console = Console()
     if not console.is_terminal:  # piped or captured: do not squeeze the table into 80 columns
         console = Console(width=140)
-    for title, header, body in satisfaction_tables(report):
+    for title, header, body in worst_case_tables(report) + satisfaction_tables(report):
         table = Table(title=title, title_justify="left")
         table.add_column("controller")
-        for env in header[1:]:
-            table.add_column(env, justify="right")
+        for column in header[1:]:
+            table.add_column(column, justify="right")
         for row in body:
             table.add_row(*row)
         console.print(table)

@@ -17,8 +17,14 @@ kept. This is what a test generator does (keep the worst scenario found), and it
 any single member; with ``K = 1`` it is the paper's attacker.
 
 Test sets: ``"all"``; if :meth:`System.certify` certifies any state, also ``"viable"`` and
-``"lost"`` (each only when non-empty). On lost states the *falsification rate* of an environment
-against a controller is the share of them where some requirement is violated.
+``"lost"`` (each only when non-empty), and ``"not lost"`` (viable and undetermined: every state
+some defender might save) when there are both lost and undetermined states. On lost states the
+*falsification rate* of an environment against a controller is the share of them where some
+requirement is violated.
+
+Rows also cover the plugin's :meth:`System.report_requirements` (e.g. one per part of the
+system), scored on the same rollouts; they are reported only: the worst attacker member, the
+scenarios and the falsification rates are those of the spec's requirements.
 
 With ``eval_attacker_steps > 0`` the attacker is first adapted to each controller (see
 :mod:`adversarial.adaptation`): the defender and every baseline each face a copy of the trained
@@ -47,6 +53,7 @@ import torch
 
 from adversarial.adaptation import adapt_attacker
 from adversarial.config import TrainConfig
+from adversarial.errors import PluginError
 from adversarial.game import checked_signals, per_member, repeat_members
 from adversarial.objective import combine
 from adversarial.policies import (
@@ -99,6 +106,7 @@ class Evaluation:
         initial: ``[N, S]`` float64 test states.
         controllers, environments: names, in report order.
         spec: the spec evaluated (thresholds for the plots).
+        reported: names of the plugin's :meth:`System.report_requirements` (rows only).
     """
 
     rows: list[dict[str, Any]]
@@ -112,6 +120,7 @@ class Evaluation:
     controllers: list[str] = field(default_factory=list)
     environments: list[str] = field(default_factory=list)
     spec: Any = None
+    reported: list[str] = field(default_factory=list)
 
 
 def satisfied(rho: np.ndarray) -> np.ndarray:
@@ -240,6 +249,8 @@ def evaluate(
         for name, code in (("viable", VIABLE), ("lost", LOST)):
             if (codes == code).any():
                 sets[name] = codes == code
+        if (codes == LOST).any() and (codes == UNDETERMINED).any():
+            sets["not lost"] = codes != LOST
     certification = {"viable": int((codes == VIABLE).sum()), "lost": int((codes == LOST).sum()),
                      "undetermined": int((codes == UNDETERMINED).sum())}
 
@@ -258,6 +269,13 @@ def evaluate(
                 system, spec, target, attacker, config, config.eval_attacker_steps,
                 seed=config.test_seed + 7, name=cname)))
 
+    reported = system.report_requirements(spec)
+    if reported is not None:
+        clash = sorted(set(reported.names) & set(spec.names))
+        if clash:
+            raise PluginError(f"plugin '{system.name}': report_requirements() repeats the spec's "
+                              f"requirement name(s) {', '.join(clash)}")
+        reported.check_signals(system.signal_names())
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
     pairs: dict[tuple[str, str], PairResult] = {}
@@ -275,7 +293,11 @@ def evaluate(
             if ename == ATTACKER:
                 keep = Rollout(run.states.cpu(), run.u_a.cpu(), run.u_e.cpu(), run.time.cpu())
             pairs[cname, ename] = PairResult(cname, ename, scores, combined, keep)
-            rows += _rows(cname, ename, scores, sets)
+            extra = {}
+            if reported is not None:
+                extra = {k: v.cpu().numpy() for k, v in _requirement_scores(
+                    system, reported, run.states, f"in evaluation ({cname} against {ename})").items()}
+            rows += _rows(cname, ename, {**scores, **extra}, sets)
             if lost.any():
                 violated = np.stack([~satisfied(v) for v in scores.values()]).any(axis=0)
                 falsification.append({"controller": cname, "environment": ename,
@@ -285,4 +307,5 @@ def evaluate(
     scenarios = _rank_scenarios(pairs, list(controllers), config.n_scenarios)
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
-                      initial.cpu(), list(controllers), list(environments), spec)
+                      initial.cpu(), list(controllers), list(environments), spec,
+                      list(reported.names) if reported is not None else [])

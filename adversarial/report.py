@@ -39,7 +39,7 @@ from adversarial.system import LOST, UNDETERMINED, VIABLE, System
 from stl._output import atomic_write
 
 __all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
-           "write_report"]
+           "worst_case_tables", "write_report"]
 
 REPORT_JSON, REPORT_MD, SCENARIO_SPEC = "report.json", "report.md", "scenarios/spec.stl"
 
@@ -185,10 +185,40 @@ def _training_plot(metrics: Sequence[Mapping[str, Any]], path: Path) -> None:
     _atomic_savefig(fig, path)
 
 
+def worst_case_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
+    """Per test set, controllers x requirements -> the *worst* satisfied fraction over every
+    environment, as ``(title, header, body)``; the plugin's reported requirements (e.g. one per
+    gap of a platoon) included. ``report.md`` leads with them, the terminal prints them.
+
+    Example:
+        >>> rows = [{"controller": "pid", "environment": e, "test_set": "all", "requirement": "p",
+        ...          "satisfied_fraction": f} for e, f in (("push", 0.5), ("pull", 0.25))]
+        >>> worst_case_tables({"evaluation": rows, "certification": {}})
+        [("worst satisfied fraction over the environments, test set 'all'", ['controller', 'p'], [['pid', '0.250']])]
+    """
+    rows = report["evaluation"]
+    reqs = list(dict.fromkeys(r["requirement"] for r in rows))
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    worst: dict[tuple, float] = {}
+    for r in rows:
+        key = (r["test_set"], r["controller"], r["requirement"])
+        worst[key] = min(worst.get(key, 1.0), r["satisfied_fraction"])
+    counts = report.get("certification") or {}
+    tables = []
+    for test_set in dict.fromkeys(r["test_set"] for r in rows):
+        n = counts.get(test_set)
+        title = (f"worst satisfied fraction over the environments, test set '{test_set}'"
+                 + (f" ({n} states)" if n else ""))
+        body = [[c] + ["-" if (test_set, c, q) not in worst else f"{worst[test_set, c, q]:.3f}"
+                       for q in reqs] for c in ctrls]
+        tables.append((title, ["controller", *reqs], body))
+    return tables
+
+
 def satisfaction_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
-    """The compact tables: per (requirement, test set), controllers x environments -> satisfied
-    fraction, as ``(title, header, body)`` (``report.md`` leads with them, the terminal prints
-    them).
+    """The per-environment tables: per (requirement, test set), controllers x environments ->
+    satisfied fraction, as ``(title, header, body)``, for the spec's requirements (the plugin's
+    reported ones are in :func:`worst_case_tables` and in the full rows).
 
     Example:
         >>> rows = [{"controller": "pid", "environment": "push", "test_set": "all",
@@ -203,7 +233,10 @@ def satisfaction_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str],
             r["satisfied_fraction"] for r in rows}
     counts = report.get("certification") or {}
     tables = []
+    reported = set(report.get("reported_requirements") or ())
     for req, test_set in dict.fromkeys((r["requirement"], r["test_set"]) for r in rows):
+        if req in reported:
+            continue
         n = counts.get(test_set)
         title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
         body = [[c] + ["-" if cell.get((req, test_set, c, e)) is None
@@ -222,8 +255,12 @@ def _markdown(report: Mapping[str, Any]) -> str:
             f"| {cert['viable']} | {cert['lost']} | {cert['undetermined']} |", ""]
     out += ["## Satisfied fraction", "",
             "Share of the test states in which G(requirement) holds over the whole trajectory "
-            "(robustness >= 0, as `stl check`), per controller (rows) and environment (columns).", ""]
-    for title, header, body in satisfaction_tables(report):
+            "(robustness >= 0, as `stl check`). First the worst case over every environment, per "
+            "controller (rows) and requirement (columns)"
+            + (f"; {', '.join(report['reported_requirements'])} are reported by the plugin "
+               "(never trained on)" if report.get("reported_requirements") else "")
+            + "; then per environment (columns).", ""]
+    for title, header, body in worst_case_tables(report) + satisfaction_tables(report):
         out += [f"**{title}**", "", "| " + " | ".join(header) + " |",
                 "|---|" + "---:|" * (len(header) - 1)]
         out += ["| " + " | ".join(row) + " |" for row in body] + [""]
@@ -319,6 +356,7 @@ def write_report(
         "iterations": int(iterations),
         "evaluation": ev.rows,
         "certification": ev.certification,
+        "reported_requirements": list(ev.reported),
         "falsification": ev.falsification,
         "scenarios": scenarios,
         "scenario_spec": SCENARIO_SPEC if scenarios and ev.spec is not None else None,

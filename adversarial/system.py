@@ -342,6 +342,16 @@ class System(abc.ABC):
         """
         return torch.full((initial.shape[0],), UNDETERMINED, dtype=torch.int64)
 
+    def report_requirements(self, spec: Any) -> Any:
+        """Extra requirements the report scores besides ``spec``'s, e.g. one per part of the
+        system (a parsed :class:`stl.spec.Spec`, or ``None``: none, the default).
+
+        Evaluation scores them on every rollout and test set and the report lists them next to
+        the spec's requirements; nothing trains on them, they do not choose the attacker's worst
+        member nor rank the scenarios, and their names must differ from ``spec``'s.
+        """
+        return None
+
     # --- presentation ---------------------------------------------------------------------
 
     def plot_trajectory(

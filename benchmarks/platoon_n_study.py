@@ -4,16 +4,18 @@ Usage::
 
     python benchmarks/platoon_n_study.py RUN_DIR [--cars 4 8 16] [--stability-cars 8]
                                          [--n-test 1000] [--out docs/figures] [--json FILE]
+                                         [--reports DIR]
 
 ``RUN_DIR`` is a run of ``advtrain --plugin platoon-n``. For every size in ``--cars`` the
 trained networks are loaded into a platoon of that size (they fit every size: the defender is
 shared by the followers, the attacker sees five numbers) and evaluated as ``adveval`` does
 (every controller against the attacker adapted to it and every scripted leader, on the test
-set split by certification), with one extra requirement per gap, ``gap{i}: G(2 <= d{i} <= 10)``
-(tiny weights, so the adapted attacker still targets the whole-platoon requirement), so that the
-table shows where along the platoon the gaps are lost. Then the string-stability experiment of
-``plugins.platoon_n.string_stability`` on ``--stability-cars`` cars, for the defender and every
-baseline, with a plot of peak speed deviation and peak gap error per car.
+set split by certification, with the plugin's per-gap requirements ``gap1 .. gap{n-1}``), on
+``--n-test`` states; the tables give the worst satisfied fraction over the environments, per
+gap and for the whole platoon (``distance``), on every test set. With ``--reports DIR`` each
+size's full report (``report.md``, ``report.json``, scenarios) goes to ``DIR/cars-N``. Then
+the string-stability experiment of ``string_stability`` on ``--stability-cars`` cars, for the
+defender and every baseline, with a plot of peak speed deviation and peak gap error per car.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +35,8 @@ from adversarial.config import resolve_config  # noqa: E402
 from adversarial.evaluation import evaluate  # noqa: E402
 from adversarial.policies import AttackerPopulation, Defender, DefenderController  # noqa: E402
 from adversarial.registry import load_plugin, make_system  # noqa: E402
-from stl.spec import parse_spec  # noqa: E402
+from adversarial.report import write_report  # noqa: E402
+from stl.spec import load_spec  # noqa: E402
 
 
 def _load(run_dir: Path, cars: int):
@@ -50,35 +54,21 @@ def _load(run_dir: Path, cars: int):
     return system, cfg, defender.float(), attacker.float()
 
 
-def _gap_spec(run_dir: Path, cars: int):
-    text = (run_dir / "spec.stl").read_text()
-    gaps = "\n".join(f"require gap{i}: G[0, 0](d{i} >= 2 & d{i} <= 10) weight 1e-6"
-                     for i in range(1, cars))
-    return parse_spec(f"{text}\n{gaps}\n")
-
-
-def per_gap_table(run_dir: Path, sizes: list[int], n_test: int) -> list[dict]:
+def per_gap_table(run_dir: Path, sizes: list[int], n_test: int, reports: Path | None = None
+                  ) -> list[dict]:
     rows = []
     for cars in sizes:
         system, cfg, defender, attacker = _load(run_dir, cars)
-        spec = _gap_spec(run_dir, cars)
+        spec = load_spec(run_dir / "spec.stl")
         spec.check_signals(system.signal_names())
+        start = time.process_time()
         ev = evaluate(system, spec, defender, attacker, cfg.replace(n_test=n_test))
-        counts = ev.certification
-        n_lost = counts.get("lost", 0)
-        by_set = {(r["controller"], r["environment"], r["requirement"], r["test_set"]): r
-                  for r in ev.rows}
-        for r in ev.rows:
-            rows.append({"cars": cars, **r, "states": counts})
-            if r["test_set"] == "all" and n_test > n_lost:
-                # "not lost" = viable + undetermined, from the "all" and "lost" counts
-                lost = by_set.get((r["controller"], r["environment"], r["requirement"], "lost"))
-                sat_lost = lost["satisfied_fraction"] * n_lost if lost else 0.0
-                frac = (r["satisfied_fraction"] * n_test - sat_lost) / (n_test - n_lost)
-                rows.append({"cars": cars, "controller": r["controller"],
-                             "environment": r["environment"], "requirement": r["requirement"],
-                             "test_set": "not lost", "satisfied_fraction": frac, "states": counts})
-        print(f"{cars} cars: certified {counts}", flush=True)
+        rows += [{"cars": cars, **r, "states": ev.certification} for r in ev.rows]
+        print(f"{cars} cars: certified {ev.certification} "
+              f"(evaluation {time.process_time() - start:.0f} s CPU)", flush=True)
+        if reports is not None:
+            write_report(reports / f"cars-{cars}", system, ev, train_seconds=0.0,
+                         iterations=cfg.iterations, plots=False)
     return rows
 
 
@@ -103,7 +93,7 @@ def _print_table(rows: list[dict]) -> None:
 
 
 def stability(run_dir: Path, cars: int, out: Path | None) -> dict[str, dict]:
-    from plugins.platoon_n import string_stability
+    from stl_adversarial_plugins.platoon_n import string_stability
 
     system, _, defender, _ = _load(run_dir, cars)
     controllers = {"defender": DefenderController(defender.double()), **system.baselines()}
@@ -151,9 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-test", type=int, default=1000)
     p.add_argument("--out", type=Path, default=Path("docs/figures"))
     p.add_argument("--json", type=Path)
+    p.add_argument("--reports", type=Path, help="write each size's report into DIR/cars-N")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    rows = per_gap_table(args.run_dir, args.cars, args.n_test) if args.cars else []
+    rows = per_gap_table(args.run_dir, args.cars, args.n_test, args.reports) if args.cars else []
     if rows:
         _print_table(rows)
     stab = stability(args.run_dir, args.stability_cars, args.out)

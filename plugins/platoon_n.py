@@ -55,6 +55,7 @@ from adversarial.system import (
     Signal,
     System,
 )
+from stl.spec import Spec, parse_spec
 
 from . import spec_file
 from ._chain import chain_violation
@@ -337,6 +338,21 @@ class PlatoonN(System):
                 if bound > CERT_TOL:
                     found[i] = j
         return found
+
+    def report_requirements(self, spec: Any) -> Spec:
+        """One requirement per gap for the report, ``gap{i}: G(d{i} >= dmin & d{i} <= dmax)`` [m],
+        with the band of ``spec`` (its parameters ``dmin`` and ``dmax``; 2 and 10 m if it does not
+        declare them). With the default spec, ``distance`` holds exactly when every ``gap{i}``
+        does: the report shows where along the platoon the gaps are lost.
+
+        Example:
+            >>> print(PlatoonN({"cars": 3}).report_requirements(parse_spec("require a: d1 > 0")))
+            require gap1: G(d1 >= 2 & d1 <= 10)
+            require gap2: G(d2 >= 2 & d2 <= 10)
+        """
+        low, high = spec.params.get("dmin", GAP_MIN), spec.params.get("dmax", GAP_MAX)
+        return parse_spec("\n".join(f"require gap{i}: G(d{i} >= {low!r} & d{i} <= {high!r})"
+                                    for i in range(1, self.cars)), source="platoon-n per-gap requirements")
 
     # --- presentation ---------------------------------------------------------------------
 

@@ -7,6 +7,7 @@ import copy
 import numpy as np
 import pytest
 
+from adversarial.errors import PluginError
 from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
 from adversarial.training import Trainer
 
@@ -29,6 +30,8 @@ def test_rows_cover_every_pair_set_and_requirement(evaluation, toy):
     sets = {"all"} | {s for s, n in (("viable", ev.certification["viable"]),
                                      ("lost", ev.certification["lost"])) if n}
     assert sets == {"all", "viable", "lost"}  # the toy's test split has both kinds
+    assert ev.certification["undetermined"] > 0  # and undetermined ones: "not lost" too
+    sets.add("not lost")
     keys = {(r["controller"], r["environment"], r["test_set"], r["requirement"]) for r in ev.rows}
     assert keys == {(c, e, s, q) for c in controllers for e in environments for s in sets
                     for q in ("position", "speed")}
@@ -46,6 +49,10 @@ def test_rows_agree_with_per_state_robustness(evaluation):
     rho = pair.robustness["position"][ev.codes == 1]
     assert row["satisfied_fraction"] == pytest.approx((rho > 0).mean())
     assert row["robustness_min"] == pytest.approx(rho.min())
+    row = next(r for r in ev.rows if (r["controller"], r["environment"], r["test_set"],
+                                      r["requirement"]) == (DEFENDER, "push", "not lost", "position"))
+    rho = pair.robustness["position"][ev.codes != 2]
+    assert row["satisfied_fraction"] == pytest.approx((rho >= 0).mean())
 
 
 def test_robustness_is_G_over_the_whole_trajectory(evaluation, toy):
@@ -62,6 +69,35 @@ def test_lost_states_are_falsified_and_reported(evaluation):
     # A toy state is lost when it starts outside |x| <= 1: every environment falsifies it.
     for f in ev.falsification:
         assert f["lost_states"] == ev.certification["lost"] and f["falsified_fraction"] == 1.0
+
+
+def test_reported_requirements_are_rows_only(toy, toy_spec, fast_config, monkeypatch):
+    """A plugin's report_requirements are scored on the same rollouts as the spec's, as rows of
+    their own; the pairs, the attacker's choice and the scenarios stay the spec's."""
+    from stl.spec import parse_spec
+
+    trainer = Trainer(toy, toy_spec, fast_config("attackers=2"))
+    trainer.train()
+    base = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    monkeypatch.setattr(toy, "report_requirements",
+                        lambda spec: parse_spec("require near: G(x <= 0.5 & x >= -0.5)"), raising=False)
+    ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    assert ev.reported == ["near"] and base.reported == []
+    assert [r for r in ev.rows if r["requirement"] != "near"] == base.rows
+    for key, pair in ev.pairs.items():
+        assert set(pair.robustness) == set(toy_spec.names)
+        np.testing.assert_array_equal(pair.combined, base.pairs[key].combined)
+        # the reported requirement's rows are its robustness on the pair's own rollouts
+        x = ev.pairs[DEFENDER, ATTACKER].rollout.states[..., 0].numpy() if key == (DEFENDER, ATTACKER) else None
+        if x is not None:
+            rho = (0.5 - np.abs(x)).min(axis=1)
+            row = next(r for r in ev.rows if (r["controller"], r["environment"], r["test_set"],
+                                              r["requirement"]) == (DEFENDER, ATTACKER, "all", "near"))
+            assert row["satisfied_fraction"] == pytest.approx((rho >= 0).mean())
+    assert ev.scenarios == base.scenarios
+    monkeypatch.setattr(toy, "report_requirements", lambda spec: toy_spec, raising=False)
+    with pytest.raises(PluginError, match="report_requirements"):
+        evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
 
 
 def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config):

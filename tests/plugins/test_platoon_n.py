@@ -281,6 +281,20 @@ def test_a_defender_trained_on_two_cars_is_evaluated_on_five(tmp_path, capsys) -
     assert eval_main([str(run), "--system", "cars=5", "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert sum(report["certification"].values()) == 6
+    # per gap and for the whole platoon, on every test set (not lost: viable and undetermined)
+    assert report["reported_requirements"] == ["gap1", "gap2", "gap3", "gap4"]
+    sets = {r["test_set"] for r in report["evaluation"]}
+    cert = report["certification"]
+    assert ("not lost" in sets) == (cert["lost"] > 0 and cert["undetermined"] > 0)
+    cells = {(r["controller"], r["environment"], r["test_set"], r["requirement"]): r["satisfied_fraction"]
+             for r in report["evaluation"]}
+    for (c, e, t, q), frac in cells.items():
+        if q == "distance":  # the whole platoon holds exactly when every gap does
+            gaps = [cells[c, e, t, f"gap{i}"] for i in range(1, 5)]
+            assert frac <= min(gaps) + 1e-12
+    md = (out / "report.md").read_text()
+    assert "worst satisfied fraction over the environments, test set 'all'" in md
+    assert "| controller | distance | gap1 | gap2 | gap3 | gap4 |" in md
     header = (out / "scenarios" / "defender-1.csv").read_text().splitlines()[0].split(",")
     assert {"d1", "d2", "d3", "d4", "v4"} <= set(header) and "d5" not in header
     capsys.readouterr()
