@@ -13,7 +13,7 @@ from adversarial.pid import PID
 from adversarial.policies import Defender, DefenderController
 from adversarial.profiles import Scripted
 from adversarial.rollout import rollout
-from adversarial.system import LOST, UNDETERMINED, VIABLE
+from adversarial.system import Verdict
 from stl_adversarial_plugins._chain import chain_violation
 from stl_adversarial_plugins._vehicle import CarModel, follower_can_keep_gap, run_accelerations
 from stl_adversarial_plugins.platoon import LOST_LEADERS, Platoon
@@ -117,17 +117,17 @@ def certified():
 
 def test_certificates_compose_pair_by_pair(certified) -> None:
     sys, s, codes, pairs = certified
-    assert set(codes.unique().tolist()) <= {UNDETERMINED, VIABLE, LOST}
-    assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
-    assert ((pairs[:, 0] == LOST) <= (codes == LOST)).all()
-    assert (codes == VIABLE).sum() > 0 and (codes == LOST).sum() > 0
+    assert set(codes.unique().tolist()) <= {Verdict.UNDETERMINED, Verdict.VIABLE, Verdict.LOST}
+    assert ((codes == Verdict.VIABLE) == (pairs == Verdict.VIABLE).all(1)).all()
+    assert ((pairs[:, 0] == Verdict.LOST) <= (codes == Verdict.LOST)).all()
+    assert (codes == Verdict.VIABLE).sum() > 0 and (codes == Verdict.LOST).sum() > 0
 
 
 @pytest.mark.parametrize("leader", ["full_throttle", "full_brake", "bang_bang", "random", "pulse"])
 def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: str) -> None:
     """Every follower running its two-car certificate strategy keeps every gap, against any leader."""
     sys, s, codes, _ = certified
-    viable = s[codes == VIABLE]
+    viable = s[codes == Verdict.VIABLE]
     pair_rows = sys.pair_states(viable).reshape(-1, 4)
     witness = PerFollower(Platoon().certificate_controller(pair_rows, 200), 4)
     run = rollout(sys, witness, sys.scripted_environments()[leader], viable, 200,
@@ -139,10 +139,10 @@ def test_viable_states_are_kept_by_the_certificate_followers(certified, leader: 
 def test_certificates_of_the_whole_chain(certified) -> None:
     """LOST covers the first pair's certificate and adds chain-lost states; VIABLE is unchanged."""
     sys, s, codes, pairs = certified
-    chain = (codes == LOST) & (pairs[:, 0] != LOST)
+    chain = (codes == Verdict.LOST) & (pairs[:, 0] != Verdict.LOST)
     assert chain.sum() > 0  # the chain program certifies states the first pair alone does not
-    assert ((codes == VIABLE) == (pairs == VIABLE).all(1)).all()
-    viable = s[codes == VIABLE][:4]
+    assert ((codes == Verdict.VIABLE) == (pairs == Verdict.VIABLE).all(1)).all()
+    viable = s[codes == Verdict.VIABLE][:4]
     assert (sys.chain_lost(viable, 200) == -1).all()  # a proof of both would be a contradiction
 
 
@@ -155,7 +155,7 @@ def _controllers(sys: PlatoonN, states: torch.Tensor) -> dict:
 
 def test_chain_lost_states_are_falsified_by_their_leader_against_every_controller(certified) -> None:
     sys, s, codes, pairs = certified
-    lost = s[(codes == LOST) & (pairs[:, 0] != LOST)]
+    lost = s[(codes == Verdict.LOST) & (pairs[:, 0] != Verdict.LOST)]
     which = sys.chain_lost(lost, 200)
     assert (which >= 0).all()
     for name, controller in _controllers(sys, lost).items():
@@ -233,10 +233,10 @@ def test_lost_states_lose_the_first_gap_against_full_throttle_or_brake(certified
     """A LOST platoon's first follower fails even with the best two-car response (full throttle
     behind a full-throttle leader is the best a follower can do against an opening gap)."""
     sys, s, codes, pairs = certified
-    lost_first = s[(codes == LOST) & (pairs[:, 0] == LOST)]
+    lost_first = s[(codes == Verdict.LOST) & (pairs[:, 0] == Verdict.LOST)]
     assert len(lost_first) > 0
     np.testing.assert_array_equal(
-        Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), LOST)
+        Platoon().certify(sys.pair_states(lost_first)[:, 0], 200).numpy(), Verdict.LOST)
 
 
 # --- string stability ----------------------------------------------------------------------
