@@ -185,6 +185,13 @@ def _training_plot(metrics: Sequence[Mapping[str, Any]], path: Path) -> None:
     _atomic_savefig(fig, path)
 
 
+def _set_size(counts: Mapping[str, int], test_set: str) -> int | None:
+    """How many test states ``test_set`` holds, from the certification counts."""
+    if test_set == "not lost" and counts:
+        return counts.get("viable", 0) + counts.get("undetermined", 0)
+    return counts.get(test_set)
+
+
 def worst_case_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
     """Per test set, controllers x requirements -> the *worst* satisfied fraction over every
     environment, as ``(title, header, body)``; the plugin's reported requirements (e.g. one per
@@ -206,7 +213,7 @@ def worst_case_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], l
     counts = report.get("certification") or {}
     tables = []
     for test_set in dict.fromkeys(r["test_set"] for r in rows):
-        n = counts.get(test_set)
+        n = _set_size(counts, test_set)
         title = (f"worst satisfied fraction over the environments, test set '{test_set}'"
                  + (f" ({n} states)" if n else ""))
         body = [[c] + ["-" if (test_set, c, q) not in worst else f"{worst[test_set, c, q]:.3f}"
@@ -237,7 +244,7 @@ def satisfaction_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str],
     for req, test_set in dict.fromkeys((r["requirement"], r["test_set"]) for r in rows):
         if req in reported:
             continue
-        n = counts.get(test_set)
+        n = _set_size(counts, test_set)
         title = f"{req}: satisfied fraction, test set '{test_set}'" + (f" ({n} states)" if n else "")
         body = [[c] + ["-" if cell.get((req, test_set, c, e)) is None
                        else f"{cell[req, test_set, c, e]:.3f}" for e in envs] for c in ctrls]
