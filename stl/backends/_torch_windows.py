@@ -356,56 +356,81 @@ class _WindowMin(torch.autograd.Function):
         grad_x = grad.new_zeros(ctx.x_shape)
         if not plan.blocks:
             return grad_x, None
-        # Masks of the table, as floats (comparisons written into float tensors, no casts):
-        # whether each half of a run holds the run's min (both do on a tie).
-        halves = []
-        for k in range(1, len(levels)):
-            h = 1 << (k - 1)
-            child = levels[k - 1]
-            a, b = child[..., :-h], child[..., h:]
-            halves.append((torch.le(a, b, out=torch.empty_like(a)), torch.le(b, a, out=torch.empty_like(a))))
-        # Counts of samples equal to each run's min (padding counts 0).
-        c = torch.zeros_like(levels[0])
         n_core = plan.last - plan.first + 1
-        c[..., plan.pad_l : plan.pad_l + n_core] = 1.0
-        counts = [c]
-        for k, (left, right) in enumerate(halves, start=1):
-            h = 1 << (k - 1)
-            counts.append(torch.addcmul(counts[-1][..., :-h] * left, counts[-1][..., h:], right))
-        hits = []
-        total = torch.zeros_like(out)
-        for k, where in plan.blocks:
-            blk = plan.block(levels[k], where, T)
-            hit = torch.eq(blk, out, out=torch.empty_like(out))
-            if not (isinstance(where, int) or where[1] is None):
-                hit *= where[1]
-            hits.append(hit)
-            total.addcmul_(hit, plan.block(counts[k], where, T))
-        share = grad / total.clamp(min=1.0)  # total = 0 only for an empty window: no gradient
-        # Weights from the top level down: a level's weights are its parents' (through the
-        # masks) plus the windows' own blocks at that level.
-        digits = dict(zip((k for k, _ in plan.blocks), zip(plan.blocks, hits)))
-        w = None
-        for k in range(len(levels) - 1, -1, -1):
-            if w is None:
-                below = torch.zeros_like(levels[k])
-            else:
-                h = 1 << k
-                left, right = halves[k]
-                below = torch.empty_like(levels[k])
-                torch.mul(w, left, out=below[..., :-h])
-                below[..., -h:] = 0.0
-                below[..., h:].addcmul_(w, right)
-            if k in digits:
-                (_, where), hit = digits[k]
-                if isinstance(where, int):
-                    below[..., where : where + T].addcmul_(share, hit)
-                else:
-                    below.index_add_(-1, where[0], share * hit)
-            w = below
-        weights = [w]
-        grad_x[..., plan.first : plan.last + 1] = weights[0][..., plan.pad_l : plan.pad_l + n_core]
+        out2, grad2, dest = _rows(out), _rows(grad), _rows(grad_x)  # dest: a view of grad_x
+        levels2 = [_rows(t) for t in levels]
+        # About six passes per table level: on a CPU, rows in cache-sized chunks keep them in
+        # cache instead of streaming every level through memory six times. A GPU takes it whole.
+        width = max(levels2[0].shape[-1], 1)
+        step = max(1, _CHUNK_ELEMENTS // width) if grad.device.type == "cpu" else out2.shape[0]
+        for r in range(0, out2.shape[0], step):
+            sl = slice(r, r + step)
+            w0 = _window_min_weights(out2[sl], grad2[sl], [t[sl] for t in levels2], plan, T)
+            dest[sl, plan.first : plan.last + 1] = w0[..., plan.pad_l : plan.pad_l + n_core]
         return grad_x, None
+
+
+# Elements per chunk of the windowed-min backward: a few of its [rows, T] temporaries fit in a
+# core's cache. Measured at 1024 x 1000 on this machine's CPU: 2**15-2**17 are best (25-30 %
+# faster than whole-batch passes); much smaller chunks pay torch's per-call overhead instead.
+_CHUNK_ELEMENTS = 1 << 16
+
+
+def _rows(t: Tensor) -> Tensor:
+    """``t`` as ``[rows, T]``: a view when the layout allows (always for a contiguous ``t``)."""
+    return t.reshape(-1, t.shape[-1])
+
+
+def _window_min_weights(out: Tensor, grad: Tensor, levels: list[Tensor], plan: _Plan, T: int) -> Tensor:
+    """Gradient of the windowed min for the padded level-0 samples (see :class:`_WindowMin`)."""
+    # Masks of the table, as floats (comparisons written into float tensors, no casts):
+    # whether each half of a run holds the run's min (both do on a tie).
+    halves = []
+    for k in range(1, len(levels)):
+        h = 1 << (k - 1)
+        child = levels[k - 1]
+        a, b = child[..., :-h], child[..., h:]
+        halves.append((torch.le(a, b, out=torch.empty_like(a)), torch.le(b, a, out=torch.empty_like(a))))
+    # Counts of samples equal to each run's min (padding counts 0).
+    c = torch.zeros_like(levels[0])
+    n_core = plan.last - plan.first + 1
+    c[..., plan.pad_l : plan.pad_l + n_core] = 1.0
+    counts = [c]
+    for k, (left, right) in enumerate(halves, start=1):
+        h = 1 << (k - 1)
+        counts.append(torch.addcmul(counts[-1][..., :-h] * left, counts[-1][..., h:], right))
+    hits = []
+    total = torch.zeros_like(out)
+    for k, where in plan.blocks:
+        blk = plan.block(levels[k], where, T)
+        hit = torch.eq(blk, out, out=torch.empty_like(out))
+        if not (isinstance(where, int) or where[1] is None):
+            hit *= where[1]
+        hits.append(hit)
+        total.addcmul_(hit, plan.block(counts[k], where, T))
+    share = grad / total.clamp(min=1.0)  # total = 0 only for an empty window: no gradient
+    # Weights from the top level down: a level's weights are its parents' (through the
+    # masks) plus the windows' own blocks at that level.
+    digits = dict(zip((k for k, _ in plan.blocks), zip(plan.blocks, hits)))
+    w = None
+    for k in range(len(levels) - 1, -1, -1):
+        if w is None:
+            below = torch.zeros_like(levels[k])
+        else:
+            h = 1 << k
+            left, right = halves[k]
+            below = torch.empty_like(levels[k])
+            torch.mul(w, left, out=below[..., :-h])
+            below[..., -h:] = 0.0
+            below[..., h:].addcmul_(w, right)
+        if k in digits:
+            (_, where), hit = digits[k]
+            if isinstance(where, int):
+                below[..., where : where + T].addcmul_(share, hit)
+            else:
+                below.index_add_(-1, where[0], share * hit)
+        w = below
+    return w
 
 
 def window_lse(x: Tensor, win: Window) -> Tensor:

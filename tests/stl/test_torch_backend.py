@@ -162,11 +162,15 @@ def _naive_window_min_grad(x: np.ndarray, lo, hi, g: np.ndarray) -> np.ndarray:
     return out
 
 
+@pytest.mark.parametrize("chunk", [None, 1])  # the backward's row chunks: default, one row each
 @pytest.mark.parametrize("uniform", [True, False])
 @pytest.mark.parametrize("a, b", [(0, 2), (0, 37), (3, 9), (0, math.inf), (40, 50)])
-def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b):
+def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b, chunk, monkeypatch):
     """The custom backward against a per-window loop, on many ties."""
     from stl.backends import _torch_windows as TW
+
+    if chunk is not None:
+        monkeypatch.setattr(TW, "_CHUNK_ELEMENTS", chunk)
 
     rng = np.random.default_rng(7)
     n = 45
