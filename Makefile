@@ -7,7 +7,7 @@ BIN     := $(VENV)/bin
 TORCH   ?= torch==2.13.0
 LATEST  ?= .venv-torch-latest
 
-.PHONY: demo test test-torch-latest bench lint clean venv reproduce
+.PHONY: demo test test-torch-latest bench lint clean venv reproduce grammar
 
 # stlrom builds from source and needs flex, bison, cmake and a C++ compiler.
 define build_tools
@@ -64,6 +64,10 @@ reproduce: $(VENV)/.installed-test
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
+
+# After editing stl/grammar.lark: rebuild the stored parser tables (tests/stl/test_grammar.py checks).
+grammar: $(VENV)/.installed-run
+	$(BIN)/python -c "from stl._grammar import main; main()"
 
 clean:
 	rm -rf $(VENV) $(LATEST) runs build *.egg-info

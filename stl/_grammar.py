@@ -5,8 +5,7 @@ tables are therefore kept next to the grammar as JSON (``grammar_tables.json``: 
 pickle, never code), stamped with the SHA-256 of the grammar text and the Lark version that
 built them. :func:`parser` uses them only when both stamps match and builds the parser from
 the grammar otherwise (an edited grammar or another Lark version is slower, never wrong).
-After editing the grammar, refresh the file with ``python -m stl._grammar`` (a test fails
-until then).
+After editing the grammar, refresh the file with ``make grammar`` (a test fails until then).
 
 Example:
     >>> parser().parse("x > 1", start="formula").data
@@ -18,7 +17,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import sys
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -105,7 +103,3 @@ def main() -> int:
     atomic_write(target, lambda tmp: Path(tmp).write_text(content, encoding="utf-8"), what="tables")
     print(f"wrote {target} (lark {lark.__version__})")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -55,7 +55,7 @@ _OPERAND_START = {"NUMBER", "NAME", "INF", "ADD_OP", "LPAR", "ABS", "TRUE", "FAL
 # Tokens that can only start a formula (prefix operators).
 _PREFIX = {"!", "not", "G", "always", "F", "eventually", "H", "historically", "O", "once"}
 # Infix operators (after a complete operand).
-_INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since"}
+_INFIX = {"<->", "iff", "->", "implies", "|", "or", "xor", "&", "and", "U", "until", "S", "since", "**"}
 _INFIX_TERMINALS = {"CMP_OP", "ADD_OP", "MUL_OP"}
 
 
@@ -312,6 +312,12 @@ class _Builder(Transformer_NonRecursive):
         role = f"as an operand of '{op}'"
         return S.BinOp(str(op), self.expr(left, role), self.expr(right, role), span=_span(meta))
 
+    def power(self, meta, children):
+        # "a ** b" is another spelling of pow(a, b): one node, one evaluation, one domain error.
+        left, right = children
+        role = "as an operand of '**'"
+        return S.Func2("pow", self.expr(left, role), self.expr(right, role), span=_span(meta))
+
     def abs(self, meta, children):
         return S.Abs(self.expr(children[0], "as the argument of 'abs'"), span=_span(meta))
 
@@ -345,9 +351,10 @@ class _Builder(Transformer_NonRecursive):
     def xor(self, meta, children):
         return self._logic(S.Xor, "xor", meta, children)
 
-    # -- calls: functions of expressions, prev/next/rise/fall of formulas -------------------
+    # -- calls: functions of expressions, prev/next of either, rise/fall of formulas --------
 
     _STEPS = {"prev": S.Prev, "next": S.Next, "rise": S.Rise, "fall": S.Fall}
+    _VALUE_STEPS = {"prev": S.PrevValue, "next": S.NextValue}
 
     def call(self, meta, children):
         name_tok, *args = children
@@ -366,6 +373,9 @@ class _Builder(Transformer_NonRecursive):
                 f"'{name}' takes {arity} argument{'s' if arity > 1 else ''}, got {len(args)}", span
             )
         if step is not None:
+            value_step = self._VALUE_STEPS.get(name)
+            if value_step is not None and isinstance(args[0], S.Expr):  # prev(x): a value
+                return value_step(args[0], span=span)
             return step(self.formula(args[0], f"as the argument of '{name}'"), span=span)
         role = f"as an argument of '{name}'"
         exprs = [self.expr(a, role) for a in args]

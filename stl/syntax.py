@@ -3,8 +3,9 @@
 Two kinds of node:
 
 * expressions (:class:`Expr`): real-valued terms over signals — :class:`Const`, :class:`Var`,
-  :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs` and the functions :class:`Func`
-  (``sqrt exp log``) and :class:`Func2` (``pow min max``);
+  :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs`, the functions :class:`Func`
+  (``sqrt exp log``) and :class:`Func2` (``pow min max``, also written ``a ** b``), and the
+  sample steps of a value :class:`PrevValue` and :class:`NextValue`;
 * formulas (:class:`Formula`): :class:`TrueF`, :class:`FalseF`, :class:`Compare`, :class:`Not`,
   :class:`And`, :class:`Or`, :class:`Xor`, :class:`Implies`, :class:`Iff`, the future operators
   :class:`Always`, :class:`Eventually`, :class:`Until`, :class:`Next`, the past operators
@@ -44,8 +45,8 @@ from stl._output import exact as _num
 __all__ = [
     "FUNCTIONS", "Abs", "Always", "And", "BinOp", "Compare", "Const", "Derived", "Eventually",
     "Expr", "Fall", "FalseF", "Formula", "Func", "Func2", "Historically", "Iff", "Implies",
-    "Interval", "MAX_NESTING", "Neg", "Next", "Node", "Not", "Once", "Or", "Prev", "Rise", "Since",
-    "Span", "TrueF", "Until", "Var", "Xor",
+    "Interval", "MAX_NESTING", "Neg", "Next", "NextValue", "Node", "Not", "Once", "Or", "Prev",
+    "PrevValue", "Rise", "Since", "Span", "TrueF", "Until", "Var", "Xor",
 ]
 
 T = TypeVar("T")
@@ -412,6 +413,52 @@ class Func2(Expr):
         return (f"{self.name}(", (self.left, 0), ", ", (self.right, 0), ")")
 
 
+class _Shift:
+    """The text of ``prev(arg)`` / ``next(arg)``, of a formula or of a value alike."""
+
+    keyword: ClassVar[str]
+    arg: Node
+
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return (f"{self.keyword}(", (self.arg, 0), ")")
+
+
+class _ValueStep(_Shift, Expr):
+    """``prev(e)`` / ``next(e)`` of an expression: its value one sample before / after."""
+
+    arg: Expr
+
+
+@dataclass(frozen=True, eq=False)
+class PrevValue(_ValueStep):
+    """``prev(e)``: the value of ``e`` at the previous sample; ``+inf`` at the first sample,
+    as :class:`Prev` of a formula and as rtamt (so ``x - prev(x) <= 1`` holds there).
+
+    Example:
+        >>> str(Compare("<=", BinOp("-", Var("x"), PrevValue(Var("x"))), Const(0.5)))
+        'x - prev(x) <= 0.5'
+    """
+
+    arg: Expr
+    span: Span | None = _span_field()
+    keyword: ClassVar[str] = "prev"
+
+
+@dataclass(frozen=True, eq=False)
+class NextValue(_ValueStep):
+    """``next(e)``: the value of ``e`` at the next sample; ``+inf`` at the last sample, as
+    :class:`Next` of a formula and as rtamt.
+
+    Example:
+        >>> str(NextValue(BinOp("+", Var("x"), Const(1.0))))
+        'next(x + 1)'
+    """
+
+    arg: Expr
+    span: Span | None = _span_field()
+    keyword: ClassVar[str] = "next"
+
+
 # ---------------------------------------------------------------------------------------------
 # Formulas
 # ---------------------------------------------------------------------------------------------
@@ -741,14 +788,10 @@ class Since(_Binary):
     keyword: ClassVar[str] = "S"
 
 
-class _Step(Formula):
+class _Step(_Shift, Formula):
     """``prev(arg)`` / ``next(arg)``: the robustness of ``arg`` one sample before / after."""
 
-    keyword: ClassVar[str]
     arg: Formula
-
-    def _pieces(self) -> tuple[_Piece, ...]:
-        return (f"{self.keyword}(", (self.arg, 0), ")")
 
 
 @dataclass(frozen=True, eq=False)

@@ -103,7 +103,8 @@ def robustness(
         ([0.0, 0.5, 1.0], [1.0, -2.0, inf])
     """
     for node in formula.walk():
-        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):  # rise/fall: defined by prev
+        # rise/fall: defined by prev; prev/next of a value count samples too.
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall, S.PrevValue, S.NextValue)):
             raise STLError(
                 f"'{node}' counts samples: it has no meaning in dense time "
                 "(use interpolation='samples')"

@@ -299,7 +299,8 @@ def _func(ctx: _Context, node: S.Func | S.Func2, *args: np.ndarray) -> np.ndarra
 
 
 def _step(offset: int):
-    """``prev`` (offset -1) / ``next`` (+1): the argument one sample away, ``+inf`` past the trace."""
+    """``prev`` (offset -1) / ``next`` (+1) of a formula or a value: the argument one sample
+    away, ``+inf`` past the trace."""
 
     def rule(ctx: _Context, node, x: np.ndarray) -> np.ndarray:
         return W.sliding_offsets(ctx.signal(x), offset, offset, np.minimum, math.inf)
@@ -307,8 +308,8 @@ def _step(offset: int):
     return rule
 
 
-RULES.rule(S.Prev)(_step(-1))
-RULES.rule(S.Next)(_step(1))
+RULES.rule(S.Prev, S.PrevValue)(_step(-1))
+RULES.rule(S.Next, S.NextValue)(_step(1))
 
 
 @RULES.rule(S.Derived, operands=False)

@@ -387,24 +387,37 @@ def _func(ctx: _Context, node: S.Func | S.Func2, *args: Tensor) -> Tensor:
     return out
 
 
-def _step(offset: int):
-    """``prev`` (offset -1) / ``next`` (+1) of both tensors of a pair; ``+inf`` past the trace."""
+def _shift(x: Tensor, offset: int) -> Tensor:
+    """``x`` one sample later (offset -1: ``prev``) or earlier (+1: ``next``); ``+inf`` past the trace."""
+    pad = x.new_full((*x.shape[:-1], 1), math.inf)
+    if offset < 0:
+        return torch.cat([pad, x[..., :-1]], -1)
+    return torch.cat([x[..., 1:], pad], -1)
 
-    def shift(x: Tensor) -> Tensor:
-        pad = x.new_full((*x.shape[:-1], 1), math.inf)
-        if offset < 0:
-            return torch.cat([pad, x[..., :-1]], -1)
-        return torch.cat([x[..., 1:], pad], -1)
+
+def _step(offset: int):
+    """``prev`` (offset -1) / ``next`` (+1) of both tensors of a pair."""
 
     def rule(ctx: _Context, node, p: Pair) -> Pair:
         lo, up = p
-        return _same(shift(lo)) if lo is up else (shift(lo), shift(up))
+        return _same(_shift(lo, offset)) if lo is up else (_shift(lo, offset), _shift(up, offset))
+
+    return rule
+
+
+def _value_step(offset: int):
+    """``prev`` / ``next`` of an expression's values (a constant is 0-d until here)."""
+
+    def rule(ctx: _Context, node, x: Tensor) -> Tensor:
+        return _shift(x if x.ndim else x.expand(ctx.shape[-1]), offset)
 
     return rule
 
 
 RULES.rule(S.Prev)(_step(-1))
 RULES.rule(S.Next)(_step(1))
+RULES.rule(S.PrevValue)(_value_step(-1))
+RULES.rule(S.NextValue)(_value_step(1))
 
 
 @RULES.rule(S.Derived, operands=False)

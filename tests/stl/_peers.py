@@ -107,6 +107,9 @@ def _rtamt_expr(e: S.Expr) -> str:
         return f"({_rtamt_expr(e.left)} {e.op} {_rtamt_expr(e.right)})"
     if isinstance(e, S.Func) and e.name in ("sqrt", "exp"):
         return f"{e.name}({_rtamt_expr(e.arg)})"
+    if isinstance(e, (S.PrevValue, S.NextValue)):
+        # Parenthesised: rtamt reads "prev(x) <= 1" as "prev((x) <= 1)".
+        return f"({e.keyword}({_rtamt_expr(e.arg)}))"
     if isinstance(e, S.Func2) and e.name == "pow":
         return f"pow({_rtamt_expr(e.left)}, {_rtamt_expr(e.right)})"
     raise PeerUnsupported(f"rtamt: no expression {type(e).__name__} {getattr(e, 'name', '')}")

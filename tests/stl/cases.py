@@ -110,6 +110,19 @@ CASES: list[Case] = [
     Case("prev-strong", "!prev(!(x > 1))", X4, [-INF, 2, 0, 1]),
     Case("prev-nonuniform", "prev(x > 1)", X4, [INF, 2, 0, 1], time=[0, 0.5, 2, 2.5]),
     Case("G-next", "G[0,1](next(x > 1))", X4, [0, 1, 3, INF]),
+    # prev / next of values (x = [3, 1, 2, 4]): +inf past the trace as for formulas, so
+    # x - prev(x) = [-inf, -2, 1, 2] and next(x) - x = [-2, 1, 2, inf].
+    Case("prev-value", "x - prev(x) <= 0.5", X4, [INF, 2.5, -0.5, -1.5]),
+    Case("next-value", "next(x) - x >= 1", X4, [-3, 0, 1, INF]),
+    Case("prev-value-abs", "abs(x - prev(x)) <= 1.5", X4, [-INF, -0.5, 0.5, -0.5]),
+    # prev(prev(x)) = [inf, inf, 3, 1]
+    Case("prev-value-twice", "prev(prev(x)) < x", X4, [-INF, -INF, -1, 3]),
+    Case("prev-value-nonuniform", "x - prev(x) <= 0.5", X4, [INF, 2.5, -0.5, -1.5], time=[0, 0.5, 2, 2.5]),
+    Case("prev-value-const", "prev(2) > 1", X3, [INF, 1, 1]),
+    # G[0,1] of [inf, 2.5, -0.5, -1.5]
+    Case("G-prev-value", "G[0,1](x - prev(x) <= 0.5)", X4, [2.5, -0.5, -1.5, -1.5]),
+    # prev(x) - 2 > 0 and prev(x > 2) have the same robustness [inf, 1, -1, 0]: a <-> a is |a|.
+    Case("prev-value-vs-formula", "prev(x) - 2 > 0 <-> prev(x > 2)", X4, [INF, 1, 1, 0]),
     # rise = phi & prev(!phi), fall = !phi & prev(phi); x - 2 = [1, -1, 0, 2].
     # rise: [1 (first sample: phi), min(-1, -1), min(0, 1), min(2, -0)]
     Case("rise", "rise(x > 2)", X4, [1, -1, 0, 0]),
@@ -123,6 +136,11 @@ CASES: list[Case] = [
     Case("exp", "exp(x) >= 1", {"x": [0]}, [0]),
     Case("pow", "pow(x, 2) <= 4", {"x": [1, -2, 3]}, [3, 0, -5]),
     Case("pow-inf", "pow(x, -1) > 0", {"x": [0, 2]}, [INF, 0.5]),
+    # ** is pow: 4 - x**2 = [3, 0, -5]; -x ** 2 is -(x ** 2); 2 ** x ** 2 is 2 ** (x ** 2).
+    Case("power", "x ** 2 <= 4", {"x": [1, -2, 3]}, [3, 0, -5]),
+    Case("power-neg", "-x ** 2 >= -4", {"x": [1, -2, 3]}, [3, 0, -5]),
+    Case("power-right", "2 ** x ** 2 > 1", {"x": [0, 1, 2]}, [0, 1, 15]),
+    Case("power-neg-exponent", "x ** -1 > 0", {"x": [2, 4, 0]}, [0.5, 0.25, INF]),
     Case("min-max", "max(x, y) - min(x, y) <= 1", {"x": [1, 3], "y": [2, 0]}, [0, -2]),
     # One sample.
     Case("T1-G", "G[0,5](x > 0)", {"x": [2]}, [2]),
@@ -162,4 +180,5 @@ BAD_INPUTS: list[BadInput] = [
     BadInput("sqrt-negative", "sqrt(x) > 0", {"x": [1.0, -1.0]}, "STLError"),
     BadInput("log-negative", "G(log(x) > 0)", {"x": [1.0, -1.0]}, "STLError"),
     BadInput("pow-negative-base", "pow(x, 1.5) > 0", {"x": [-1.0]}, "STLError"),
+    BadInput("power-negative-base", "G(x ** 0.5 > 0)", {"x": [4.0, -1.0]}, "STLError"),
 ]

@@ -39,24 +39,36 @@ def window(time: Sequence[float], i: int, interval: S.Interval, past: bool) -> l
 
 
 def _min(values) -> float:
-    return min(values, default=INF)
+    """min, ``+inf`` if empty, ``nan`` if any value is (as ``np.minimum``: docs/semantics.md)."""
+    values = list(values)
+    return math.nan if any(math.isnan(v) for v in values) else min(values, default=INF)
 
 
 def _max(values) -> float:
-    return max(values, default=-INF)
+    """max, ``-inf`` if empty, ``nan`` if any value is."""
+    values = list(values)
+    return math.nan if any(math.isnan(v) for v in values) else max(values, default=-INF)
 
 
-def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int) -> float:
+def _min2(*values: float) -> float:
+    return _min(values)
+
+
+def _max2(*values: float) -> float:
+    return _max(values)
+
+
+def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int, n: int) -> float:
     if isinstance(e, S.Const):
         return float(e.value)
     if isinstance(e, S.Var):
         return float(signals[e.name][i])
     if isinstance(e, S.Neg):
-        return -_expr(e.arg, signals, i)
+        return -_expr(e.arg, signals, i, n)
     if isinstance(e, S.Abs):
-        return abs(_expr(e.arg, signals, i))
+        return abs(_expr(e.arg, signals, i, n))
     if isinstance(e, S.BinOp):
-        left, right = _expr(e.left, signals, i), _expr(e.right, signals, i)
+        left, right = _expr(e.left, signals, i, n), _expr(e.right, signals, i, n)
         if e.op == "+":
             return left + right
         if e.op == "-":
@@ -69,8 +81,12 @@ def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int) -> float:
                 math.copysign(1.0, right)
             )
         return left / right
+    if isinstance(e, S.PrevValue):
+        return INF if i == 0 else _expr(e.arg, signals, i - 1, n)
+    if isinstance(e, S.NextValue):
+        return INF if i == n - 1 else _expr(e.arg, signals, i + 1, n)
     if isinstance(e, (S.Func, S.Func2)):
-        args = [_expr(c, signals, i) for c in e.children()]
+        args = [_expr(c, signals, i, n) for c in e.children()]
         return _function(e.name, args)
     raise TypeError(f"not an expression: {e!r}")
 
@@ -102,7 +118,7 @@ def _function(name: str, args: list[float]) -> float:
             return math.pow(x, k)
         except OverflowError:
             return INF if x > 0 or k % 2 == 0 else -INF
-    return min(args) if name == "min" else max(args)
+    return _min(args) if name == "min" else _max(args)
 
 
 def rho_at(
@@ -121,7 +137,7 @@ def rho_at(
     if isinstance(phi, S.FalseF):
         return -INF
     if isinstance(phi, S.Compare):
-        left, right = _expr(phi.left, signals, i), _expr(phi.right, signals, i)
+        left, right = _expr(phi.left, signals, i, len(time)), _expr(phi.right, signals, i, len(time))
         if phi.op in ("<", "<="):
             return right - left
         if phi.op in (">", ">="):
@@ -132,27 +148,27 @@ def rho_at(
     if isinstance(phi, S.Not):
         return -r(phi.arg, i)
     if isinstance(phi, S.And):
-        return min(r(phi.left, i), r(phi.right, i))
+        return _min2(r(phi.left, i), r(phi.right, i))
     if isinstance(phi, S.Or):
-        return max(r(phi.left, i), r(phi.right, i))
+        return _max2(r(phi.left, i), r(phi.right, i))
     if isinstance(phi, S.Implies):
-        return max(-r(phi.left, i), r(phi.right, i))
+        return _max2(-r(phi.left, i), r(phi.right, i))
     if isinstance(phi, S.Iff):
         a, b = r(phi.left, i), r(phi.right, i)
-        return min(max(-a, b), max(a, -b))
+        return _min2(_max2(-a, b), _max2(a, -b))
     if isinstance(phi, S.Xor):
         a, b = r(phi.left, i), r(phi.right, i)
-        return max(min(a, -b), min(-a, b))
+        return _max2(_min2(a, -b), _min2(-a, b))
     if isinstance(phi, S.Prev):
         return INF if i == 0 else r(phi.arg, i - 1)
     if isinstance(phi, S.Next):
         return INF if i == len(time) - 1 else r(phi.arg, i + 1)
     if isinstance(phi, S.Rise):
         now = r(phi.arg, i)
-        return now if i == 0 else min(now, -r(phi.arg, i - 1))
+        return now if i == 0 else _min2(now, -r(phi.arg, i - 1))
     if isinstance(phi, S.Fall):
         now = -r(phi.arg, i)
-        return now if i == 0 else min(now, r(phi.arg, i - 1))
+        return now if i == 0 else _min2(now, r(phi.arg, i - 1))
     if isinstance(phi, S.Always):
         return _min(r(phi.arg, j) for j in window(time, i, phi.interval, past=False))
     if isinstance(phi, S.Eventually):
@@ -163,12 +179,12 @@ def rho_at(
         return _max(r(phi.arg, j) for j in window(time, i, phi.interval, past=True))
     if isinstance(phi, S.Until):
         return _max(
-            min(r(phi.right, j), _min(r(phi.left, k) for k in range(i, j + 1)))
+            _min2(r(phi.right, j), _min(r(phi.left, k) for k in range(i, j + 1)))
             for j in window(time, i, phi.interval, past=False)
         )
     if isinstance(phi, S.Since):
         return _max(
-            min(r(phi.right, j), _min(r(phi.left, k) for k in range(j, i + 1)))
+            _min2(r(phi.right, j), _min(r(phi.left, k) for k in range(j, i + 1)))
             for j in window(time, i, phi.interval, past=True)
         )
     raise TypeError(f"not a formula: {phi!r}")

@@ -29,10 +29,13 @@ def _const() -> st.SearchStrategy[S.Const]:
     return st.builds(S.Const, st.sampled_from([0.0, 0.5, 1.0, -1.0, 2.0, 0.25, -3.5]))
 
 
-def expressions(max_leaves: int = 4, *, functions: bool = False) -> st.SearchStrategy[S.Expr]:
+def expressions(
+    max_leaves: int = 4, *, functions: bool = False, steps: bool = False
+) -> st.SearchStrategy[S.Expr]:
     """Random expressions; ``functions`` adds ``sqrt exp log pow min max``, applied only where
     they are defined (``sqrt(abs(e))``, ``log(abs(e) + 1)``, integer powers...), so that
-    evaluation never hits a domain error."""
+    evaluation never hits a domain error; ``steps`` adds ``prev(e)`` and ``next(e)`` (``+inf``
+    past the trace, so ``inf - inf`` can make NaN there)."""
     leaves = st.one_of(st.builds(S.Var, st.sampled_from(SIGNALS)), _const())
 
     def extend(inner):
@@ -50,6 +53,8 @@ def expressions(max_leaves: int = 4, *, functions: bool = False) -> st.SearchStr
                 st.builds(lambda e, k: S.Func2("pow", S.Abs(e), S.Const(k)), inner, st.sampled_from([0.5, 1.5])),
                 st.builds(S.Func2, st.sampled_from(["min", "max"]), inner, inner),
             ]
+        if steps:
+            options += [st.builds(S.PrevValue, inner), st.builds(S.NextValue, inner)]
         return st.one_of(options)
 
     return st.recursive(leaves, extend, max_leaves=max_leaves)
@@ -71,10 +76,10 @@ def any_expressions(max_leaves: int = 4) -> st.SearchStrategy[S.Expr]:
     )
 
 
-def predicates(functions: bool = False) -> st.SearchStrategy[S.Compare]:
+def predicates(functions: bool = False, steps: bool = False) -> st.SearchStrategy[S.Compare]:
     return st.builds(
         S.Compare, st.sampled_from(["<", "<=", ">", ">="]),
-        expressions(3, functions=functions), expressions(2, functions=functions),
+        expressions(3, functions=functions, steps=steps), expressions(2, functions=functions, steps=steps),
     )
 
 
@@ -86,12 +91,14 @@ def formulas(
     constants: bool = True,
     equality: bool = False,
     extended: bool = False,
+    value_steps: bool = False,
 ) -> st.SearchStrategy[S.Formula]:
     """Random formulas over signals ``x, y, z``; flags switch operator families off.
 
     ``extended`` adds the operators of issue 13 (``xor prev next rise fall`` and functions in
-    expressions), which not every evaluator (the peers, the online monitor) supports."""
-    atoms = [predicates(functions=extended)]
+    expressions), which not every evaluator (the peers, the online monitor) supports;
+    ``value_steps`` adds ``prev``/``next`` of values in predicates (not monitored online)."""
+    atoms = [predicates(functions=extended, steps=value_steps)]
     if constants:
         atoms.append(st.sampled_from([S.TrueF(), S.FalseF()]))
     if equality:

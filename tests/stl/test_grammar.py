@@ -25,7 +25,7 @@ SPEC_TEXTS = [
 
 
 def test_tables_are_stamped_with_the_current_grammar():
-    # Fails after an edit of stl/grammar.lark until `python -m stl._grammar` is run.
+    # Fails after an edit of stl/grammar.lark until `make grammar` is run.
     assert STORED["stamp"]["grammar_sha256"] == _grammar._stamp(_grammar._grammar_text())["grammar_sha256"]
 
 
@@ -67,7 +67,7 @@ def test_stored_tables_parse_like_a_fresh_build(monkeypatch, built):
 
 @pytest.mark.skipif(not SAME_LARK, reason="the stored tables are for another Lark (then unused)")
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(formulas(extended=True, equality=True))
+@given(formulas(extended=True, equality=True, value_steps=True))
 def test_stored_tables_parse_random_formulas_like_a_fresh_build(monkeypatch, built, phi):
     stored, fresh = _both(monkeypatch, built, str(phi))
     assert stored == fresh

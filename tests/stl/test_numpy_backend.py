@@ -59,6 +59,20 @@ def test_extended_operators_match_reference(phi, trace):
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=str(phi))
 
 
+@SETTINGS
+@given(formulas(max_leaves=5, until=False, extended=True, value_steps=True), traces())
+def test_value_steps_match_reference(phi, trace):
+    """prev/next of values inside expressions; NaN (inf - inf past the trace) must match too.
+
+    No until/since here: their fast algorithms read a NaN from more samples than the definition
+    does (NaN robustness is IEEE fallout, not a value anything relies on)."""
+    signals, time = trace
+    got = robustness(phi, signals, time)
+    expected = np.array(reference.robustness(phi, signals, time))
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(expected), err_msg=str(phi))
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=str(phi))
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -66,6 +80,7 @@ def test_extended_operators_match_reference(phi, trace):
         ("log(x - 1) > 0", r"log\(-2\) is undefined at sample 1: log of a negative number"),
         ("pow(x, 0.5) > 0", r"pow\(-1, 0.5\) is undefined at sample 1: a negative base"),
         ("G(pow(x, y) < 9)", r"pow\(-1, 0.5\) is undefined at sample 1"),
+        ("x ** 0.5 > 0", r"pow\(-1, 0.5\) is undefined at sample 1: a negative base"),
     ],
 )
 def test_function_domain_errors(text, message):

@@ -52,3 +52,14 @@ def test_dense_time_xor_and_functions():
     x, t = np.array([1.0, -1.0, 2.0, 4.0]), np.array([0.0, 1.0, 3.0, 4.0])
     phi = parse("F[0,1](sqrt(abs(x)) > 1 xor x > 3)")
     assert phi.robustness({"x": x}, t, interpolation="previous").tolist() == [0.0, 0.0, 2**0.5 - 1, -1.0]
+
+
+def test_online_refuses_value_steps_in_one_line():
+    with pytest.raises(STLError, match=r"cannot evaluate 'prev\(x\)' \(prev/next of a value\)"):
+        Monitor(parse("x - prev(x) <= 0.5"))
+
+
+def test_dense_time_refuses_value_steps():
+    x, t = np.array([1.0, -1.0, 2.0]), np.array([0.0, 1.0, 3.0])
+    with pytest.raises(STLError, match="'next\\(x\\)' counts samples"):
+        parse("next(x) > x").robustness({"x": x}, t, interpolation="previous")

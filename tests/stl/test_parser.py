@@ -55,7 +55,7 @@ def test_printing_parses_back_to_an_equal_formula(phi):
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(formulas(max_leaves=10, equality=True, extended=True))
+@given(formulas(max_leaves=10, equality=True, extended=True, value_steps=True))
 def test_printing_round_trip_extended_operators(phi):
     """xor, prev, next, rise, fall and the functions print and parse back (issue 13)."""
     assert parse(str(phi)) == _expected(phi)
@@ -76,8 +76,16 @@ def test_function_expressions_round_trip(node):
         ("prev(x > 0, y > 0)", "'prev' takes 1 argument, got 2"),
         ("sqrt(x > 1) > 0", "expected an expression as an argument of 'sqrt'"),
         ("rise(x) ", "expected a formula as the argument of 'rise'"),
+        ("prev(x) ", "expected a formula, found the expression 'prev(x)'"),
+        ("G(prev(x))", "expected a formula as the operand of 'G', found the expression 'prev(x)'"),
         ("x > 0 xor y", "expected a formula as an operand of 'xor'"),
         ("G[0, log(-1)](x > 0)", "log(-1) is undefined"),
+        ("(x > 1) ** 2 > 0", "expected an expression as an operand of '**', found the formula"),
+        ("x ** (y > 0) > 0", "expected an expression as an operand of '**', found the formula"),
+        ("x ** > 1", "unexpected '>'; expected an expression"),
+        ("** x > 1", "unexpected '**'; expected a formula"),
+        ("x *** 2 > 1", "unexpected '*'"),
+        ("G[0, (-2) ** 0.5](x > 0)", "pow(-2, 0.5) is undefined"),
     ],
 )
 def test_call_errors(text, message):
@@ -166,6 +174,21 @@ PRECEDENCE = [
     ("always_on > 0", gt(S.Var("always_on"))),
     ("G[0, 2 * k] x > 0", G(a, S.Interval(0.0, 6.0))),
     ("x > k # a comment\n", gt(x, 3.0)),
+    # ** is pow, right-associative, tighter than a unary minus on its left (as in Python).
+    ("x ** 2 > 0", gt(S.Func2("pow", x, S.Const(2.0)))),
+    ("-x ** 2 > 0", gt(S.Neg(S.Func2("pow", x, S.Const(2.0))))),
+    ("(-x) ** 2 > 0", gt(S.Func2("pow", S.Neg(x), S.Const(2.0)))),
+    ("-2 ** 2 > 0", gt(S.Neg(S.Func2("pow", S.Const(2.0), S.Const(2.0))))),
+    ("x ** -y > 0", gt(S.Func2("pow", x, S.Neg(y)))),
+    ("x ** - - y > 0", gt(S.Func2("pow", x, S.Neg(S.Neg(y))))),
+    ("x ** y ** z > 0", gt(S.Func2("pow", x, S.Func2("pow", y, z)))),
+    ("(x ** y) ** z > 0", gt(S.Func2("pow", S.Func2("pow", x, y), z))),
+    ("x * y ** z > 0", gt(S.BinOp("*", x, S.Func2("pow", y, z)))),
+    ("x ** y * z > 0", gt(S.BinOp("*", S.Func2("pow", x, y), z))),
+    ("x ** y / z > 0", gt(S.BinOp("/", S.Func2("pow", x, y), z))),
+    ("x**2+1 > 0", gt(S.BinOp("+", S.Func2("pow", x, S.Const(2.0)), S.Const(1.0)))),
+    ("abs(x) ** 2 > 0", gt(S.Func2("pow", S.Abs(x), S.Const(2.0)))),
+    ("G[0, 2 ** k] x > 0", G(a, S.Interval(0.0, 8.0))),
 ]
 
 

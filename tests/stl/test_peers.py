@@ -92,6 +92,17 @@ def test_rtamt_matches_extended_operators(phi, tr):
 
 
 @needs_rtamt
+@_SETTINGS
+@given(phi=formulas(max_leaves=3, constants=False, value_steps=True), tr=traces(min_len=2, max_len=15))
+def test_rtamt_matches_value_steps(phi, tr):
+    """prev/next of values inside expressions (rtamt's "prev x") against rtamt. Where ours is
+    NaN (inf - inf past the trace) rtamt's Python min/max may drop the NaN: not compared."""
+    signals, time = _uniform(tr)
+    ours, peer = _ours(phi, signals, time), P.rtamt_robustness(phi, signals, time)
+    _close(ours, peer, ~np.isnan(ours), P.to_rtamt(phi, dt=0.5))
+
+
+@needs_rtamt
 def test_rtamt_xor_is_not_sign_correct():
     """rtamt's xor is |a - b|; ours is max(min(a, -b), min(-a, b)) = !(a <-> b). Where exactly
     one operand holds (opposite signs) rtamt gives |a| + |b| and we give min(|a|, |b|); where
@@ -128,6 +139,12 @@ RTAMT_FIXED = [
     ("rise(x > 2)", "rise(x > 2)", None),
     ("fall(y > 0)", "fall(y > 0)", None),
     ("sqrt(x) + pow(y, 2) > exp(y)", "sqrt(x) + pow(y, 2) > exp(y)", None),
+    ("sqrt(x) + y ** 2 > exp(y)", "sqrt(x) + pow(y, 2) > exp(y)", None),  # rtamt has no **
+    # prev/next of values; rtamt needs the parentheses: it reads "prev(x) <= 1" as "prev(x <= 1)".
+    ("x - prev(x) <= 0.5", "(x - (prev(x))) <= 0.5", None),
+    ("next(x) - x >= 1", "((next(x)) - x) >= 1", None),
+    ("abs(y - prev(y)) < 2 & G[0,2](x - prev(x) < 3)",
+     "(abs(y - (prev(y))) < 2) and (always[0,2]((x - (prev(x))) < 3))", None),
     # rtamt's iff is -|a - b|, not min(max(-a, b), max(a, -b)):
     ("(x > 0) <-> (y > 0)", "(x > 0) iff (y > 0)", [-4.0, -2.0, -2.0, -2.0, -6.0, -10.0, -1.0, -7.0]),
 ]

@@ -77,6 +77,25 @@ def test_extended_operators_exact_and_sound_smooth(phi, trace):
     assert not np.isnan(smooth).any() and (smooth <= want + 1e-9).all(), str(phi)
 
 
+@settings(deadline=None, suppress_health_check=list(HealthCheck), max_examples=40)
+@given(formulas(max_leaves=5, until=False, extended=True, value_steps=True), traces(max_len=12))
+def test_value_steps_exact_equals_reference(phi, trace):
+    """prev/next of values inside expressions; NaN where the reference has NaN (no until: see
+    the NumPy test)."""
+    signals, time = trace
+    want = np.asarray(reference.robustness(phi, signals, time), dtype=np.float64)
+    got = tb.robustness(phi, _t(signals), time).numpy()
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want), err_msg=str(phi))
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=str(phi))
+
+
+def test_value_step_gradient():
+    x = torch.tensor([3.0, 1.0, 4.0], dtype=torch.float64, requires_grad=True)
+    rho = tb.robustness(parse("x - prev(x) <= 5"), {"x": x})  # [inf, 7, 2]
+    rho[1:].sum().backward()
+    assert rho.tolist() == [math.inf, 7.0, 2.0] and x.grad.tolist() == [1.0, 0.0, -1.0]
+
+
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_case(case):
     """The hand-worked cases of tests/stl/cases.py, in float64."""
@@ -90,6 +109,8 @@ def test_function_domain_error_and_gradient():
     x = torch.tensor([4.0, -1.0], dtype=torch.float64)
     with pytest.raises(STLError, match=r"sqrt\(-1\) is undefined at sample 1"):
         tb.robustness(S.Compare(">", S.Func("sqrt", S.Var("x")), S.Const(0.0)), {"x": x})
+    with pytest.raises(STLError, match=r"pow\(-1, 0.5\) is undefined at sample 1: a negative base"):
+        tb.robustness(parse("x ** 0.5 > 0"), {"x": x})
     x = torch.tensor([4.0, 9.0], dtype=torch.float64, requires_grad=True)
     phi = S.Compare(">", S.Func2("max", S.Func("sqrt", S.Var("x")), S.Const(2.5)), S.Const(0.0))
     tb.robustness(phi, {"x": x}).sum().backward()
