@@ -516,7 +516,7 @@ def _expr_column(e: S.Expr) -> Column:
     if isinstance(e, S.Func2):
         name = e.name
         return _lift(lambda a, b: apply_scalar(name, a, b), _expr_column(e.left), _expr_column(e.right))
-    if isinstance(e, (S.PrevValue, S.NextValue)):
+    if isinstance(e, S.ValueStep):
         raise STLError(f"online monitoring cannot evaluate '{e}' (prev/next of a value) yet; "
                        "prev/next of a formula it can")
     raise STLError(f"online monitoring cannot evaluate {type(e).__name__}")

@@ -354,7 +354,6 @@ class _Builder(Transformer_NonRecursive):
     # -- calls: functions of expressions, prev/next of either, rise/fall of formulas --------
 
     _STEPS = {"prev": S.Prev, "next": S.Next, "rise": S.Rise, "fall": S.Fall}
-    _VALUE_STEPS = {"prev": S.PrevValue, "next": S.NextValue}
 
     def call(self, meta, children):
         name_tok, *args = children
@@ -373,9 +372,8 @@ class _Builder(Transformer_NonRecursive):
                 f"'{name}' takes {arity} argument{'s' if arity > 1 else ''}, got {len(args)}", span
             )
         if step is not None:
-            value_step = self._VALUE_STEPS.get(name)
-            if value_step is not None and isinstance(args[0], S.Expr):  # prev(x): a value
-                return value_step(args[0], span=span)
+            if name in ("prev", "next") and isinstance(args[0], S.Expr):  # prev(x): a value
+                return S.ValueStep(name, args[0], span=span)
             return step(self.formula(args[0], f"as the argument of '{name}'"), span=span)
         role = f"as an argument of '{name}'"
         exprs = [self.expr(a, role) for a in args]

@@ -5,7 +5,7 @@ Two kinds of node:
 * expressions (:class:`Expr`): real-valued terms over signals — :class:`Const`, :class:`Var`,
   :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs`, the functions :class:`Func`
   (``sqrt exp log``) and :class:`Func2` (``pow min max``, also written ``a ** b``), and the
-  sample steps of a value :class:`PrevValue` and :class:`NextValue`;
+  sample steps of a value :class:`ValueStep` (``prev(e)``, ``next(e)``);
 * formulas (:class:`Formula`): :class:`TrueF`, :class:`FalseF`, :class:`Compare`, :class:`Not`,
   :class:`And`, :class:`Or`, :class:`Xor`, :class:`Implies`, :class:`Iff`, the future operators
   :class:`Always`, :class:`Eventually`, :class:`Until`, :class:`Next`, the past operators
@@ -45,8 +45,8 @@ from stl._output import exact as _num
 __all__ = [
     "FUNCTIONS", "Abs", "Always", "And", "BinOp", "Compare", "Const", "Derived", "Eventually",
     "Expr", "Fall", "FalseF", "Formula", "Func", "Func2", "Historically", "Iff", "Implies",
-    "Interval", "MAX_NESTING", "Neg", "Next", "NextValue", "Node", "Not", "Once", "Or", "Prev",
-    "PrevValue", "Rise", "Since", "Span", "TrueF", "Until", "Var", "Xor",
+    "Interval", "MAX_NESTING", "Neg", "Next", "Node", "Not", "Once", "Or", "Prev", "Rise", "Since",
+    "Span", "TrueF", "Until", "ValueStep", "Var", "Xor",
 ]
 
 T = TypeVar("T")
@@ -416,47 +416,37 @@ class Func2(Expr):
 class _Shift:
     """The text of ``prev(arg)`` / ``next(arg)``, of a formula or of a value alike."""
 
-    keyword: ClassVar[str]
+    keyword: Any
     arg: Node
 
     def _pieces(self) -> tuple[_Piece, ...]:
         return (f"{self.keyword}(", (self.arg, 0), ")")
 
 
-class _ValueStep(_Shift, Expr):
-    """``prev(e)`` / ``next(e)`` of an expression: its value one sample before / after."""
-
-    arg: Expr
-
-
 @dataclass(frozen=True, eq=False)
-class PrevValue(_ValueStep):
-    """``prev(e)``: the value of ``e`` at the previous sample; ``+inf`` at the first sample,
-    as :class:`Prev` of a formula and as rtamt (so ``x - prev(x) <= 1`` holds there).
+class ValueStep(_Shift, Expr):
+    """``prev(e)`` / ``next(e)`` of an expression (``keyword`` is ``"prev"`` or ``"next"``): the
+    value of ``e`` at the previous / next sample; ``+inf`` past the trace (the first sample for
+    ``prev``, the last one for ``next``), as :class:`Prev` and :class:`Next` of a formula and as
+    rtamt. So ``x - prev(x) <= 0.5`` holds at the first sample.
 
     Example:
-        >>> str(Compare("<=", BinOp("-", Var("x"), PrevValue(Var("x"))), Const(0.5)))
+        >>> str(Compare("<=", BinOp("-", Var("x"), ValueStep("prev", Var("x"))), Const(0.5)))
         'x - prev(x) <= 0.5'
     """
 
+    keyword: str
     arg: Expr
     span: Span | None = _span_field()
-    keyword: ClassVar[str] = "prev"
 
+    def __post_init__(self) -> None:
+        if self.keyword not in ("prev", "next"):
+            raise ValueError(f"a value step is 'prev' or 'next', not {self.keyword!r}")
 
-@dataclass(frozen=True, eq=False)
-class NextValue(_ValueStep):
-    """``next(e)``: the value of ``e`` at the next sample; ``+inf`` at the last sample, as
-    :class:`Next` of a formula and as rtamt.
-
-    Example:
-        >>> str(NextValue(BinOp("+", Var("x"), Const(1.0))))
-        'next(x + 1)'
-    """
-
-    arg: Expr
-    span: Span | None = _span_field()
-    keyword: ClassVar[str] = "next"
+    @property
+    def offset(self) -> int:
+        """-1 for ``prev``, +1 for ``next``: where the value is read from."""
+        return -1 if self.keyword == "prev" else 1
 
 
 # ---------------------------------------------------------------------------------------------

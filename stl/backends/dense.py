@@ -104,7 +104,7 @@ def robustness(
     """
     for node in formula.walk():
         # rise/fall: defined by prev; prev/next of a value count samples too.
-        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall, S.PrevValue, S.NextValue)):
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall, S.ValueStep)):
             raise STLError(
                 f"'{node}' counts samples: it has no meaning in dense time "
                 "(use interpolation='samples')"

@@ -298,18 +298,12 @@ def _func(ctx: _Context, node: S.Func | S.Func2, *args: np.ndarray) -> np.ndarra
     return apply_numpy(node.name, *args, where=ctx.where)
 
 
-def _step(offset: int):
-    """``prev`` (offset -1) / ``next`` (+1) of a formula or a value: the argument one sample
-    away, ``+inf`` past the trace."""
-
-    def rule(ctx: _Context, node, x: np.ndarray) -> np.ndarray:
-        return W.sliding_offsets(ctx.signal(x), offset, offset, np.minimum, math.inf)
-
-    return rule
-
-
-RULES.rule(S.Prev, S.PrevValue)(_step(-1))
-RULES.rule(S.Next, S.NextValue)(_step(1))
+@RULES.rule(S.Prev, S.Next, S.ValueStep)
+def _step(ctx: _Context, node: S.Prev | S.Next | S.ValueStep, x: np.ndarray) -> np.ndarray:
+    """``prev`` / ``next`` of a formula or a value: the argument one sample away (before for
+    ``prev``), ``+inf`` past the trace."""
+    offset = 1 if isinstance(node, S.Next) else -1 if isinstance(node, S.Prev) else node.offset
+    return W.sliding_offsets(ctx.signal(x), offset, offset, np.minimum, math.inf)
 
 
 @RULES.rule(S.Derived, operands=False)

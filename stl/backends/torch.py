@@ -405,19 +405,14 @@ def _step(offset: int):
     return rule
 
 
-def _value_step(offset: int):
-    """``prev`` / ``next`` of an expression's values (a constant is 0-d until here)."""
-
-    def rule(ctx: _Context, node, x: Tensor) -> Tensor:
-        return _shift(x if x.ndim else x.expand(ctx.shape[-1]), offset)
-
-    return rule
-
-
 RULES.rule(S.Prev)(_step(-1))
 RULES.rule(S.Next)(_step(1))
-RULES.rule(S.PrevValue)(_value_step(-1))
-RULES.rule(S.NextValue)(_value_step(1))
+
+
+@RULES.rule(S.ValueStep)
+def _value_step(ctx: _Context, node: S.ValueStep, x: Tensor) -> Tensor:
+    """``prev`` / ``next`` of an expression's values (a constant is 0-d until here)."""
+    return _shift(x if x.ndim else x.expand(ctx.shape[-1]), node.offset)
 
 
 @RULES.rule(S.Derived, operands=False)

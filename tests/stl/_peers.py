@@ -107,7 +107,7 @@ def _rtamt_expr(e: S.Expr) -> str:
         return f"({_rtamt_expr(e.left)} {e.op} {_rtamt_expr(e.right)})"
     if isinstance(e, S.Func) and e.name in ("sqrt", "exp"):
         return f"{e.name}({_rtamt_expr(e.arg)})"
-    if isinstance(e, (S.PrevValue, S.NextValue)):
+    if isinstance(e, S.ValueStep):
         # Parenthesised: rtamt reads "prev(x) <= 1" as "prev((x) <= 1)".
         return f"({e.keyword}({_rtamt_expr(e.arg)}))"
     if isinstance(e, S.Func2) and e.name == "pow":

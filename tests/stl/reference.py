@@ -81,9 +81,9 @@ def _expr(e: S.Expr, signals: Mapping[str, Sequence[float]], i: int, n: int) -> 
                 math.copysign(1.0, right)
             )
         return left / right
-    if isinstance(e, S.PrevValue):
+    if isinstance(e, S.ValueStep) and e.keyword == "prev":
         return INF if i == 0 else _expr(e.arg, signals, i - 1, n)
-    if isinstance(e, S.NextValue):
+    if isinstance(e, S.ValueStep) and e.keyword == "next":
         return INF if i == n - 1 else _expr(e.arg, signals, i + 1, n)
     if isinstance(e, (S.Func, S.Func2)):
         args = [_expr(c, signals, i, n) for c in e.children()]

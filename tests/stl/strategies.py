@@ -54,7 +54,7 @@ def expressions(
                 st.builds(S.Func2, st.sampled_from(["min", "max"]), inner, inner),
             ]
         if steps:
-            options += [st.builds(S.PrevValue, inner), st.builds(S.NextValue, inner)]
+            options.append(st.builds(S.ValueStep, st.sampled_from(["prev", "next"]), inner))
         return st.one_of(options)
 
     return st.recursive(leaves, extend, max_leaves=max_leaves)
