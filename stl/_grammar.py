@@ -17,7 +17,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +36,19 @@ OPTIONS: dict[str, Any] = {
 }
 
 
+def _read(name: str) -> str:
+    # Next to this file (the package is installed as files); importlib.resources, which also
+    # reads zipped packages, costs more to import than the tables save.
+    try:
+        return Path(__file__).with_name(name).read_text(encoding="utf-8")
+    except OSError:
+        from importlib import resources
+
+        return resources.files("stl").joinpath(name).read_text(encoding="utf-8")
+
+
 def _grammar_text() -> str:
-    return resources.files("stl").joinpath(GRAMMAR).read_text(encoding="utf-8")
+    return _read(GRAMMAR)
 
 
 def _stamp(text: str) -> dict[str, str]:
@@ -59,7 +69,7 @@ def _int_keys(obj: dict[str, Any]) -> dict[Any, Any]:
 def _load(text: str) -> Lark | None:
     """The parser from the stored tables, or ``None`` if they are missing or stale."""
     try:
-        raw = resources.files("stl").joinpath(TABLES).read_text(encoding="utf-8")
+        raw = _read(TABLES)
     except OSError:
         return None
     stored = json.loads(raw, object_hook=_int_keys)
