@@ -3,8 +3,9 @@
 Two kinds of node:
 
 * expressions (:class:`Expr`): real-valued terms over signals — :class:`Const`, :class:`Var`,
-  :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs` and the functions :class:`Func`
-  (``sqrt exp log``) and :class:`Func2` (``pow min max``);
+  :class:`Neg`, :class:`BinOp` (``+ - * /``), :class:`Abs`, the functions :class:`Func`
+  (``sqrt exp log``) and :class:`Func2` (``pow min max``, also written ``a ** b``), and the
+  sample steps of a value :class:`ValueStep` (``prev(e)``, ``next(e)``);
 * formulas (:class:`Formula`): :class:`TrueF`, :class:`FalseF`, :class:`Compare`, :class:`Not`,
   :class:`And`, :class:`Or`, :class:`Xor`, :class:`Implies`, :class:`Iff`, the future operators
   :class:`Always`, :class:`Eventually`, :class:`Until`, :class:`Next`, the past operators
@@ -45,7 +46,7 @@ __all__ = [
     "FUNCTIONS", "Abs", "Always", "And", "BinOp", "Compare", "Const", "Derived", "Eventually",
     "Expr", "Fall", "FalseF", "Formula", "Func", "Func2", "Historically", "Iff", "Implies",
     "Interval", "MAX_NESTING", "Neg", "Next", "Node", "Not", "Once", "Or", "Prev", "Rise", "Since",
-    "Span", "TrueF", "Until", "Var", "Xor",
+    "Span", "TrueF", "Until", "ValueStep", "Var", "Xor",
 ]
 
 T = TypeVar("T")
@@ -412,6 +413,42 @@ class Func2(Expr):
         return (f"{self.name}(", (self.left, 0), ", ", (self.right, 0), ")")
 
 
+class _Shift:
+    """The text of ``prev(arg)`` / ``next(arg)``, of a formula or of a value alike."""
+
+    keyword: Any
+    arg: Node
+
+    def _pieces(self) -> tuple[_Piece, ...]:
+        return (f"{self.keyword}(", (self.arg, 0), ")")
+
+
+@dataclass(frozen=True, eq=False)
+class ValueStep(_Shift, Expr):
+    """``prev(e)`` / ``next(e)`` of an expression (``keyword`` is ``"prev"`` or ``"next"``): the
+    value of ``e`` at the previous / next sample; ``+inf`` past the trace (the first sample for
+    ``prev``, the last one for ``next``), as :class:`Prev` and :class:`Next` of a formula and as
+    rtamt. So ``x - prev(x) <= 0.5`` holds at the first sample.
+
+    Example:
+        >>> str(Compare("<=", BinOp("-", Var("x"), ValueStep("prev", Var("x"))), Const(0.5)))
+        'x - prev(x) <= 0.5'
+    """
+
+    keyword: str
+    arg: Expr
+    span: Span | None = _span_field()
+
+    def __post_init__(self) -> None:
+        if self.keyword not in ("prev", "next"):
+            raise ValueError(f"a value step is 'prev' or 'next', not {self.keyword!r}")
+
+    @property
+    def offset(self) -> int:
+        """-1 for ``prev``, +1 for ``next``: where the value is read from."""
+        return -1 if self.keyword == "prev" else 1
+
+
 # ---------------------------------------------------------------------------------------------
 # Formulas
 # ---------------------------------------------------------------------------------------------
@@ -741,14 +778,10 @@ class Since(_Binary):
     keyword: ClassVar[str] = "S"
 
 
-class _Step(Formula):
+class _Step(_Shift, Formula):
     """``prev(arg)`` / ``next(arg)``: the robustness of ``arg`` one sample before / after."""
 
-    keyword: ClassVar[str]
     arg: Formula
-
-    def _pieces(self) -> tuple[_Piece, ...]:
-        return (f"{self.keyword}(", (self.arg, 0), ")")
 
 
 @dataclass(frozen=True, eq=False)
