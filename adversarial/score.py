@@ -7,7 +7,8 @@ A sweep ranks configurations by this score; ``advtrain`` writes it to ``score.js
   environment beats every controller, so scoring there can only reward luck or an attacker
   that forgot an attack: a sweep must not win by exploiting them.
 * **Satisfied.** A rollout satisfies the spec when every requirement holds over the whole test
-  trajectory (``G(requirement)`` at time 0 is ``> 0`` for each of them).
+  trajectory (``G(requirement)`` at time 0 is ``>= 0`` for each of them:
+  :func:`~adversarial.evaluation.satisfied`, the verdict of the report and of ``stl check``).
 * **Worst.** The defender's satisfied fraction on those states against every environment of the
   evaluation (the trained attacker, adapted to the defender when ``eval_attacker_steps > 0``,
   and every scripted environment); the score is the minimum over the environments.
@@ -36,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
+from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation, satisfied
 from adversarial.system import Verdict
 
 __all__ = ["SCORE_JSON", "Score", "progress_score", "read_score", "score_evaluation"]
@@ -117,7 +118,7 @@ def score_evaluation(evaluation: Evaluation) -> Score:
     rates = {}
     for env in evaluation.environments:
         pair = evaluation.pairs[DEFENDER, env]
-        ok_all = np.stack([np.asarray(r) > 0 for r in pair.robustness.values()]).all(axis=0)
+        ok_all = np.stack([satisfied(r) for r in pair.robustness.values()]).all(axis=0)
         rates[env] = float(1.0 - ok_all.mean())
         if n == 0:
             continue

@@ -29,7 +29,7 @@ def test_score_is_the_worst_environment_on_states_not_lost(toy, toy_spec, fast_c
         pair = ev.pairs["defender", env]
         ok = np.ones(len(keep), dtype=bool)
         for rho in pair.robustness.values():
-            ok &= rho > 0  # every requirement over the whole trajectory
+            ok &= rho >= 0  # every requirement over the whole trajectory (stl check's verdict)
         fractions[env] = ok[keep].mean()
         means[env] = pair.combined[keep].mean()
     score = score_evaluation(ev)
@@ -44,7 +44,7 @@ def test_score_records_the_attacker_against_the_best_scripted_environment(toy, t
     ev, _ = _evaluation(toy, toy_spec, fast_config("n_test=64"))
     rates = {}
     for env in ev.environments:  # falsified on ALL states, lost ones included
-        ok = np.all([rho > 0 for rho in ev.pairs["defender", env].robustness.values()], axis=0)
+        ok = np.all([rho >= 0 for rho in ev.pairs["defender", env].robustness.values()], axis=0)
         rates[env] = 1 - ok.mean()
     score = score_evaluation(ev)
     scripted = {k: v for k, v in rates.items() if k != "attacker"}
