@@ -32,7 +32,8 @@ import time as _time
 from collections.abc import Callable, Iterator, Sequence
 from typing import IO, Any
 
-from stl._main import positive_float
+from stl._main import add_time_base, positive_float
+from stl._output import json_number
 from stl._output import short as _num
 from stl.errors import TraceError
 from stl.online import Monitor
@@ -49,10 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``stl monitor`` after FORMULA_OR_SPEC (``-p`` is added by the caller)."""
     p.add_argument("trace", metavar="TRACE", nargs="?", default="-",
                    help="CSV file with a header row, or - for standard input (the default)")
-    p.add_argument("--dt", type=positive_float, metavar="DT",
-                   help="sampling period, for a stream without a time column")
-    p.add_argument("--time-column", default="time", metavar="NAME",
-                   help="name of the timestamp column (default: time)")
+    add_time_base(p, "stream")
     p.add_argument("--json", action="store_true", help="print one JSON object per event")
     p.add_argument("--follow", action="store_true",
                    help="keep reading TRACE as it grows (like tail -f); end with --idle or Ctrl-C")
@@ -289,14 +287,6 @@ class _Feed:
 # ---------------------------------------------------------------------------------------------
 
 
-def _json_number(value: float | None) -> float | str | None:
-    if value is None or math.isnan(value):
-        return None
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
 class _Printer:
     """Table lines or JSON lines, flushed at once so that a reader of the pipe sees them."""
 
@@ -317,7 +307,7 @@ class _Printer:
             self._emit(
                 f"{r.name}: {verdict} (robustness {_num(r.robustness)}), decided {when}",
                 {"event": "verdict", "requirement": r.name, "satisfied": r.satisfied,
-                 "robustness": _json_number(r.robustness), "decided_at": now, "at_end": final},
+                 "robustness": json_number(r.robustness), "decided_at": now, "at_end": final},
             )
         if r.first_violation is None:
             rho = chunk.robustness
@@ -329,7 +319,7 @@ class _Printer:
                     f"{r.name}: fails from t = {_num(t)} (robustness {_num(float(rho[neg[0]]))}), "
                     f"known at t = {_num(now)}",
                     {"event": "violation", "requirement": r.name, "time": t,
-                     "robustness": _json_number(float(rho[neg[0]])), "known_at": now},
+                     "robustness": json_number(float(rho[neg[0]])), "known_at": now},
                 )
 
     def end(self, source: str, feed: _Feed, reports: list[_Requirement]) -> None:
@@ -340,8 +330,8 @@ class _Printer:
                 "satisfied": satisfied,
                 "requirements": [
                     {"name": r.name, "formula": str(r.formula), "satisfied": r.satisfied,
-                     "robustness": _json_number(r.robustness),
-                     "first_violation": _json_number(r.first_violation)}
+                     "robustness": json_number(r.robustness),
+                     "first_violation": json_number(r.first_violation)}
                     for r in reports
                 ],
             }), flush=True)

@@ -45,6 +45,7 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "EXIT_VIOLATED",
+    "add_time_base",
     "debug_requested",
     "guarded",
 ]
@@ -145,3 +146,16 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
+
+
+def add_time_base(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--dt`` and ``--time-column``: how ``stl check`` and ``stl monitor`` find the time base.
+
+    Args:
+        parser: the command's parser.
+        what: what is read, for the help (``"trace"``, ``"stream"``).
+    """
+    parser.add_argument("--dt", type=positive_float, metavar="DT",
+                        help=f"sampling period, for a {what} without a time column")
+    parser.add_argument("--time-column", default="time", metavar="NAME",
+                        help="name of the timestamp column (default: time)")

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from stl.errors import STLError
 
-__all__ = ["OutputError", "atomic_write", "check_output", "exact", "short"]
+__all__ = ["OutputError", "atomic_write", "atomic_write_text", "check_output", "exact", "json_number", "short"]
 
 
 class OutputError(STLError):
@@ -54,6 +54,22 @@ def exact(value: float) -> str:
     if value == int(value) and abs(value) < 1e16:
         return str(int(value))
     return repr(value)
+
+
+def json_number(value: float | None) -> float | str | None:
+    """``value`` for JSON output: a number, ``"inf"``/``"-inf"``, or ``None`` for NaN/missing.
+
+    (JSON has no infinity; ``json.dumps`` would write the invalid token ``Infinity``.)
+
+    Example:
+        >>> json_number(0.5), json_number(float("-inf")), json_number(float("nan")), json_number(None)
+        (0.5, '-inf', None, None)
+    """
+    if value is None or math.isnan(value):
+        return None
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
 
 
 def short(value: float, digits: int = 6, *, infinity: str = "inf") -> str:
@@ -204,6 +220,19 @@ def atomic_write(
         except FileNotFoundError:
             pass
         raise
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, *, what: str = "output") -> None:
+    """:func:`atomic_write` of ``text`` (UTF-8) at ``path``, creating its parent directories.
+
+    Example:
+        >>> import os, tempfile
+        >>> out = os.path.join(tempfile.mkdtemp(), "a", "r.txt")
+        >>> atomic_write_text(out, "ok\\n"); open(out).read()
+        'ok\\n'
+    """
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"), what=what)
 
 
 def _umask() -> int:

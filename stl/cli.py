@@ -52,9 +52,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from stl import _cli_monitor
-from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, ascii_float, guarded, positive_float
+from stl._main import DEBUG_ENV, EXIT_BAD_INPUT, add_time_base, ascii_float, guarded
 from stl._names import KEYWORDS, check_signals, did_you_mean
-from stl._output import atomic_write, check_output
+from stl._output import atomic_write, check_output, json_number
 from stl._output import short as _num
 from stl.errors import SpecError, STLError, UnknownNameError, printable
 
@@ -196,10 +196,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        ".feather/.arrow/.ipc, anything else CSV); Parquet and Feather need "
                        "the [arrow] extra (pyarrow)")
     add_params(check)
-    check.add_argument("--dt", type=positive_float, metavar="DT",
-                       help="sampling period, for a trace without a time column")
-    check.add_argument("--time-column", default="time", metavar="NAME",
-                       help="name of the timestamp column (default: time)")
+    add_time_base(check, "trace")
     check.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     check.add_argument("--output", metavar="ROBUSTNESS.csv",
                        help="write the robustness signals (time and one column per requirement)")
@@ -428,14 +425,6 @@ def _warn_short_trace(loaded: _Loaded, trace: Trace) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def _json_number(value: float | None) -> float | str | None:
-    if value is None or math.isnan(value):
-        return None
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
 def _json_report(trace: Trace, results: Sequence[_Result]) -> dict[str, Any]:
     return {
         "satisfied": all(r.satisfied for r in results),
@@ -443,10 +432,10 @@ def _json_report(trace: Trace, results: Sequence[_Result]) -> dict[str, Any]:
             {
                 "name": r.requirement.name,
                 "formula": str(r.requirement.formula),
-                "robustness": _json_number(r.initial),
+                "robustness": json_number(r.initial),
                 "satisfied": r.satisfied,
                 "weight": r.requirement.weight,
-                "first_violation": _json_number(r.first_violation(trace.time)),
+                "first_violation": json_number(r.first_violation(trace.time)),
             }
             for r in results
         ],

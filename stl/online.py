@@ -154,10 +154,9 @@ class Monitor:
             is_min = isinstance(node, (S.Always, S.Historically))
             past = isinstance(node, (S.Historically, S.Once))
             built = _Window(clock, self._build(node.arg), node.interval, past, is_min)
-        elif isinstance(node, S.Until):
-            built = _Until(clock, self._build(node.left), self._build(node.right), node.interval)
-        elif isinstance(node, S.Since):
-            built = _Since(clock, self._build(node.left), self._build(node.right), node.interval)
+        elif isinstance(node, (S.Until, S.Since)):
+            built = _Until(clock, self._build(node.left), self._build(node.right), node.interval,
+                           past=isinstance(node, S.Since))
         elif isinstance(node, (S.Prev, S.Next)):
             built = _Step(clock, self._build(node.arg), 1 if isinstance(node, S.Next) else -1)
         elif isinstance(node, S.Not):
@@ -869,37 +868,46 @@ class _ClampQueue:
 
 
 class _Until(_Node):
-    """``p U[a,b] q`` at ``i`` = ``min(min p[i .. lo-1], (f_lo o ... o f_hi)(-inf))``."""
+    """``p U[a,b] q`` and, with ``past``, ``p S[a,b] q``, on the window ``lo .. hi`` of ``i``.
 
-    def __init__(self, clock: _Clock, left: _Node, right: _Node, interval: S.Interval) -> None:
+    Until at ``i`` = ``min(min p[i .. lo-1], (f_lo o ... o f_hi)(-inf))``; since at ``i`` =
+    ``min(min p[hi+1 .. i], (f_hi o ... o f_lo)(-inf))``. The guard on ``p`` lies between ``i``
+    and the window; the window's clamp maps compose from the end nearest ``i``.
+    """
+
+    def __init__(
+        self, clock: _Clock, left: _Node, right: _Node, interval: S.Interval, past: bool
+    ) -> None:
         super().__init__()
         self.clock = clock
         self.left, self.right = left, right
-        self.bounds = _Bounds(clock, interval, past=False)
-        self.before = _MinDeque(is_min=True)
-        self.maps = _ClampQueue(newest_inside=True)
-        self.nxt_before = 0
+        self.past = past
+        self.bounds = _Bounds(clock, interval, past=past)
+        self.guard = _MinDeque(is_min=True)
+        self.maps = _ClampQueue(newest_inside=not past,
+                                keep_all=not (past and interval.is_unbounded))
+        self.nxt_guard = 0
         self.nxt_maps = 0
 
     def advance(self, final: bool) -> None:
-        p, q, bounds, out = self.left, self.right, self.bounds, self.buf
-        before, maps = self.before, self.maps
+        p, q, bounds, out, past = self.left, self.right, self.bounds, self.buf, self.past
+        guard, maps = self.guard, self.maps
         i = self.count
         n = self.clock.count
         while i < n:
             if not bounds.of(i, final):
                 break
             lo, hi = bounds.lo, bounds.hi
-            need = hi if hi >= lo - 1 else lo - 1
-            if p.count <= need or q.count <= hi:
+            g_lo, g_hi = (hi + 1, i) if past else (i, lo - 1)
+            if p.count <= (hi if hi >= g_hi else g_hi) or q.count <= hi:
                 break
             pbuf, pbase, qbuf, qbase = p.buf, p.base, q.buf, q.base
-            k = max(self.nxt_before, i)
-            while k < lo:
-                before.push(k, pbuf[k - pbase])
+            k = max(self.nxt_guard, g_lo)
+            while k <= g_hi:
+                guard.push(k, pbuf[k - pbase])
                 k += 1
-            self.nxt_before = k
-            before.evict(i)
+            self.nxt_guard = k
+            guard.evict(g_lo)
             k = max(self.nxt_maps, lo)
             while k <= hi:
                 pv, qv = pbuf[k - pbase], qbuf[k - qbase]
@@ -907,61 +915,11 @@ class _Until(_Node):
                 k += 1
             self.nxt_maps = k
             maps.evict(lo)
-            head = before.best()
+            head = guard.best()
             window = maps.value()
             out.append(head if head < window else window)
             i += 1
         p.drop(min(i, self.nxt_maps))
-        q.drop(min(self.nxt_maps, self.bounds.lo))
-
-    def oldest_time(self) -> int:
-        return min(self.count, self.bounds.oldest())
-
-
-class _Since(_Node):
-    """``p S[a,b] q`` at ``i`` = ``min(min p[hi+1 .. i], (f_hi o ... o f_lo)(-inf))``."""
-
-    def __init__(self, clock: _Clock, left: _Node, right: _Node, interval: S.Interval) -> None:
-        super().__init__()
-        self.clock = clock
-        self.left, self.right = left, right
-        self.bounds = _Bounds(clock, interval, past=True)
-        self.after = _MinDeque(is_min=True)
-        self.maps = _ClampQueue(newest_inside=False, keep_all=not interval.is_unbounded)
-        self.nxt_after = 0
-        self.nxt_maps = 0
-
-    def advance(self, final: bool) -> None:
-        p, q, bounds, out = self.left, self.right, self.bounds, self.buf
-        after, maps = self.after, self.maps
-        i = self.count
-        n = self.clock.count
-        while i < n:
-            if p.count <= i:
-                break
-            bounds.of(i, final)
-            lo, hi = bounds.lo, bounds.hi
-            if q.count <= hi:
-                break
-            pbuf, pbase, qbuf, qbase = p.buf, p.base, q.buf, q.base
-            k = max(self.nxt_after, hi + 1)
-            while k <= i:
-                after.push(k, pbuf[k - pbase])
-                k += 1
-            self.nxt_after = k
-            after.evict(hi + 1)
-            k = max(self.nxt_maps, lo)
-            while k <= hi:
-                pv, qv = pbuf[k - pbase], qbuf[k - qbase]
-                maps.push(k, qv if qv < pv else pv, pv)
-                k += 1
-            self.nxt_maps = k
-            maps.evict(lo)
-            tail = after.best()
-            window = maps.value()
-            out.append(tail if tail < window else window)
-            i += 1
-        p.drop(min(self.nxt_after, self.nxt_maps))
         q.drop(min(self.nxt_maps, self.bounds.lo))
 
     def oldest_time(self) -> int:
