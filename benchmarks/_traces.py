@@ -12,7 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["monitoring_trace", "write_csv", "write_table"]
+__all__ = ["FORMULAS", "monitoring_trace", "write_csv", "write_table"]
+
+#: The formulas the monitoring benchmarks (offline and online) time on :func:`monitoring_trace`:
+#: a window, nested windows, an until.
+FORMULAS = (
+    "G[0,100](x <= 3 & x >= -3)",
+    "G[0,50](F[0,20](x > 0.5))",
+    "(x > 0) U[0,30] (y > 0)",
+)
 
 
 def monitoring_trace(n: int, *, seed: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray]:

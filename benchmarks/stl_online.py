@@ -44,17 +44,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
 
-from _traces import monitoring_trace  # noqa: E402
+from _traces import FORMULAS, monitoring_trace  # noqa: E402
 
 from stl import Monitor, parse  # noqa: E402
 from stl import syntax as S  # noqa: E402
 from tests.stl import _peers as P  # noqa: E402
-
-FORMULAS = [
-    "G[0,100](x <= 3 & x >= -3)",
-    "G[0,50](F[0,20](x > 0.5))",
-    "(x > 0) U[0,30] (y > 0)",
-]
 
 
 def _ours_single(phi, signals, n: int) -> dict:

@@ -47,18 +47,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from adversarial import profiles
 from adversarial.pid import PID
 from adversarial.plotting import Panel, plot_runs, spec_thresholds
-from adversarial.profiles import (
-    Profile,
-    Scripted,
-    bang_bang,
-    constant,
-    full_high,
-    full_low,
-    schedule,
-    smooth_random,
-)
 from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
@@ -72,7 +63,7 @@ from ._vehicle import (
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["LEADERS", "LagFollower", "Platoon", "PlatoonParams", "leader_profiles"]
+__all__ = ["LEADERS", "GapFollowing", "LagFollower", "Platoon", "PlatoonParams", "leader_profiles"]
 
 #: The spec shipped with the plugin: specs/platoon.stl, package data once installed.
 SPEC_PATH = spec_file("platoon.stl")
@@ -114,7 +105,80 @@ class PlatoonParams:
                 raise ValueError(f"{key} = {getattr(self, key)!r}: expected a number {what}")
 
 
-class Platoon(System):
+class GapFollowing:
+    """What the two-car platoons share: the gap, the observations, the initial states.
+
+    A state that starts ``(x_l, v_l, x_f, v_f)``; the signals ``d = x_l - x_f``, ``v_l``, ``v_f``
+    and ``dv = v_l - v_f``; both players observe ``(v_l, v_f, d)``; the paper's initial
+    distributions (Appendix B). :class:`Platoon` and
+    :class:`stl_adversarial_plugins.platoon_energy.PlatoonEnergy` derive from it (before
+    :class:`adversarial.system.System`) and extend the state and the signals.
+
+    Example:
+        >>> s = torch.tensor([[5.0, 20.0, 0.0, 18.0]])
+        >>> Platoon().observe_defender(s).tolist(), Platoon().signal_values(s)["dv"].tolist()
+        ([[20.0, 18.0, 5.0]], [2.0])
+    """
+
+    signals: tuple[Signal, ...] = (
+        Signal("d", "m", "gap x_l - x_f"),
+        Signal("v_l", "m/s", "leader speed"),
+        Signal("v_f", "m/s", "follower speed"),
+        Signal("dv", "m/s", "relative speed v_l - v_f (positive: gap opening)"),
+    )
+    defender_obs = ("v_l", "v_f", "d")
+    attacker_obs = ("v_l", "v_f", "d")
+    # The paper's ranges of (d0 [m], v_l [m/s], v_f [m/s]); in the test set the leader is never
+    # slower, so the gap starts opening.
+    _INITIAL = {"train": ((2.0, 6.0), (15.0, 20.0), (15.0, 20.0)),
+                "test": ((2.0, 6.0), (17.0, 20.0), (15.0, 17.0))}
+
+    def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
+        """``(v_l, v_f, d)`` ``[B, 3]`` in physical units."""
+        return torch.stack((state[..., 1], state[..., 3], state[..., 0] - state[..., 2]), dim=-1)
+
+    def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
+        """``(v_l, v_f, d)`` ``[B, 3]`` in physical units (the same as the defender's)."""
+        return self.observe_defender(state)
+
+    def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Speeds as ``(v - 18.5) / 10`` (the centre of the 15-20 m/s initial speeds, so a 2 m/s
+        speed difference is 0.2), the gap from ``[2, 10]`` to ``[-1, 1]``."""
+        mid_d, half_d = (GAP_MIN + GAP_MAX) / 2, (GAP_MAX - GAP_MIN) / 2
+        return torch.stack(((obs[..., 0] - 18.5) / 10.0, (obs[..., 1] - 18.5) / 10.0,
+                            (obs[..., 2] - mid_d) / half_d), dim=-1)
+
+    def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        """The same scaling as :meth:`normalise_defender_obs`."""
+        return self.normalise_defender_obs(obs)
+
+    def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
+        """``d, v_l, v_f, dv`` of a trajectory ``[..., T, S]``, each ``[..., T]``."""
+        v_l, v_f = trajectory[..., 1], trajectory[..., 3]
+        return {"d": trajectory[..., 0] - trajectory[..., 2], "v_l": v_l, "v_f": v_f, "dv": v_l - v_f}
+
+    def initial_gap_speeds(
+        self, n: int, generator: torch.Generator, split: str, dtype: torch.dtype
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(d0, v_l, v_f)``, each ``[n]``: ``"train"``: ``d0 ~ U(2, 6)`` m, ``v_l, v_f ~ U(15, 20)``
+        m/s; ``"test"``: ``d0 ~ U(2, 6)``, ``v_l ~ U(17, 20)``, ``v_f ~ U(15, 17)``.
+
+        Raises:
+            ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
+        """
+        where = f"{type(self).__name__}.sample_initial"
+        if split not in self._INITIAL:
+            raise ValueError(f"{where}: split must be 'train' or 'test', got {split!r}")
+        if n < 0:
+            raise ValueError(f"{where}: n must be >= 0, got {n}")
+        u = torch.rand(n, 3, generator=generator, dtype=dtype, device=generator.device)
+        low = torch.tensor([r[0] for r in self._INITIAL[split]], dtype=dtype, device=u.device)
+        high = torch.tensor([r[1] for r in self._INITIAL[split]], dtype=dtype, device=u.device)
+        d0, v_l, v_f = (low + (high - low) * u).unbind(-1)
+        return d0, v_l, v_f
+
+
+class Platoon(GapFollowing, System):
     """Two cars on a line; the follower keeps ``2 <= x_l - x_f <= 10`` m against its leader.
 
     Args:
@@ -128,16 +192,8 @@ class Platoon(System):
     name = "platoon"
     description = "two-car platoon: adversarial leader, follower keeps 2 <= d <= 10 m (paper Sec. 4.2)"
     state_names = ("x_l", "v_l", "x_f", "v_f")
-    signals = (
-        Signal("d", "m", "gap x_l - x_f"),
-        Signal("v_l", "m/s", "leader speed"),
-        Signal("v_f", "m/s", "follower speed"),
-        Signal("dv", "m/s", "relative speed v_l - v_f (positive: gap opening)"),
-    )
     defender_action = ActionSpace(("a_f",), (-5.0,), (5.0,), ("m/s^2",))
     attacker_action = ActionSpace(("a_l",), (-5.0,), (5.0,), ("m/s^2",))
-    defender_obs = ("v_l", "v_f", "d")
-    attacker_obs = ("v_l", "v_f", "d")
     noise_dim = 2
     default_spec = SPEC_PATH
     dt = 0.05
@@ -182,54 +238,18 @@ class Platoon(System):
         x_f, v_f = car.advance(state[..., 2], state[..., 3], u_a[..., 0], self.dt)
         return torch.stack((x_l, v_l, x_f, v_f), dim=-1)
 
-    def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
-        """``(v_l, v_f, d)`` ``[B, 3]`` in physical units."""
-        return torch.stack((state[..., 1], state[..., 3], state[..., 0] - state[..., 2]), dim=-1)
-
-    def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
-        """``(v_l, v_f, d)`` ``[B, 3]`` in physical units (the same as the defender's)."""
-        return self.observe_defender(state)
-
-    def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """Speeds as ``(v - 18.5) / 10`` (the centre of the 15-20 m/s initial speeds, so a 2 m/s
-        speed difference is 0.2), the gap from ``[2, 10]`` to ``[-1, 1]``."""
-        mid_d, half_d = (GAP_MIN + GAP_MAX) / 2, (GAP_MAX - GAP_MIN) / 2
-        return torch.stack(((obs[..., 0] - 18.5) / 10.0, (obs[..., 1] - 18.5) / 10.0,
-                            (obs[..., 2] - mid_d) / half_d), dim=-1)
-
-    def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """The same scaling as :meth:`normalise_defender_obs`."""
-        return self.normalise_defender_obs(obs)
-
-    def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
-        """``d, v_l, v_f, dv`` of a trajectory ``[..., T, 4]``, each ``[..., T]``."""
-        v_l, v_f = trajectory[..., 1], trajectory[..., 3]
-        return {"d": trajectory[..., 0] - trajectory[..., 2], "v_l": v_l, "v_f": v_f, "dv": v_l - v_f}
-
     # --- initial states -------------------------------------------------------------------
 
     def sample_initial(
         self, n: int, generator: torch.Generator, split: str = "train", dtype: torch.dtype = torch.float32
     ) -> torch.Tensor:
-        """``n`` initial states ``[n, 4]`` with ``x_f = 0``, ``x_l = d0``.
-
-        ``"train"``: ``d0 ~ U(2, 6)`` m, ``v_l, v_f ~ U(15, 20)`` m/s (paper, Appendix B).
-        ``"test"``: ``d0 ~ U(2, 6)``, ``v_l ~ U(17, 20)``, ``v_f ~ U(15, 17)`` (the paper's test
-        set: the leader is never slower, so the gap starts opening).
+        """``n`` initial states ``[n, 4]`` with ``x_f = 0``, ``x_l = d0``; the paper's
+        distributions (:meth:`GapFollowing.initial_gap_speeds`).
 
         Raises:
             ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
         """
-        ranges = {"train": ((2.0, 6.0), (15.0, 20.0), (15.0, 20.0)),
-                  "test": ((2.0, 6.0), (17.0, 20.0), (15.0, 17.0))}
-        if split not in ranges:
-            raise ValueError(f"Platoon.sample_initial: split must be 'train' or 'test', got {split!r}")
-        if n < 0:
-            raise ValueError(f"Platoon.sample_initial: n must be >= 0, got {n}")
-        u = torch.rand(n, 3, generator=generator, dtype=dtype, device=generator.device)
-        low = torch.tensor([r[0] for r in ranges[split]], dtype=dtype, device=u.device)
-        high = torch.tensor([r[1] for r in ranges[split]], dtype=dtype, device=u.device)
-        d0, v_l, v_f = (low + (high - low) * u).unbind(-1)
+        d0, v_l, v_f = self.initial_gap_speeds(n, generator, split, dtype)
         return torch.stack((d0, v_l, torch.zeros_like(d0), v_f), dim=-1)
 
     # --- baselines and scripted environments ----------------------------------------------
@@ -253,7 +273,7 @@ class Platoon(System):
 
     def scripted_environments(self) -> dict[str, Environment]:
         """Leaders that ignore the follower, one per profile of :func:`leader_profiles`."""
-        return {name: Scripted(self, "attacker", {"a_l": profile})
+        return {name: profiles.Scripted(self, "attacker", {"a_l": profile})
                 for name, profile in leader_profiles(self.car).items()}
 
     # --- honest evaluation ----------------------------------------------------------------
@@ -402,7 +422,7 @@ class LagFollower(Controller):
 # --- scripted leaders ---------------------------------------------------------------------
 
 
-def leader_profiles(car: CarModel) -> dict[str, Profile]:
+def leader_profiles(car: CarModel) -> dict[str, profiles.Profile]:
     """The scripted leaders' accelerations (:mod:`adversarial.profiles`), by name.
 
     =================== ==========================================================================
@@ -424,12 +444,12 @@ def leader_profiles(car: CarModel) -> dict[str, Profile]:
     """
     f = car.friction
     return {
-        "constant": constant(f),
-        "pulse": schedule([(1.0, f), (1.0, 3.0), (1.0, "low"), (1.0, f)]),
-        "random": smooth_random(3, amplitude=(1.0, 3.0), frequency=(0.05, 0.5), offset=f),
-        "full_throttle": full_high(),
-        "full_brake": full_low(),
-        "bang_bang": bang_bang(1.0),
+        "constant": profiles.constant(f),
+        "pulse": profiles.schedule([(1.0, f), (1.0, 3.0), (1.0, "low"), (1.0, f)]),
+        "random": profiles.smooth_random(3, amplitude=(1.0, 3.0), frequency=(0.05, 0.5), offset=f),
+        "full_throttle": profiles.full_high(),
+        "full_brake": profiles.full_low(),
+        "bang_bang": profiles.bang_bang(1.0),
     }
 
 
@@ -438,5 +458,5 @@ LEADERS = tuple(leader_profiles(CarModel()))
 
 # Fixed leaders tried by the exact LOST test (after the monotone tests): bang-bang starting
 # either way, and full throttle for 3 s then full brake.
-_LOST_PROFILES = (full_high(), full_low(), bang_bang(1.0), bang_bang(1.0, first="low"),
-                  schedule([(3.0, "high"), (math.inf, "low")], repeat=False))
+_LOST_PROFILES = (profiles.full_high(), profiles.full_low(), profiles.bang_bang(1.0), profiles.bang_bang(1.0, first="low"),
+                  profiles.schedule([(3.0, "high"), (math.inf, "low")], repeat=False))

@@ -48,24 +48,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from adversarial import profiles
 from adversarial.errors import ConfigError
 from adversarial.pid import PID
 from adversarial.plotting import Panel, plot_runs, spec_thresholds
-from adversarial.profiles import (
-    Profile,
-    Scripted,
-    bang_bang,
-    constant,
-    full_high,
-    full_low,
-    schedule,
-    smooth_random,
-)
 from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
 from ._vehicle import ElectricCar, lag_follower_gap_range, run_open_loop
-from .platoon import GAP_MAX, GAP_MIN
+from .platoon import GAP_MAX, GAP_MIN, GapFollowing, Platoon
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -118,7 +109,7 @@ class PlatoonEnergyParams:
             raise ValueError(f"clamp_leak = {self.clamp_leak!r}: expected a number in [0, 1]")
 
 
-class PlatoonEnergy(System):
+class PlatoonEnergy(GapFollowing, System):
     """Two electric cars; the follower keeps ``2 <= x_l - x_f <= 10`` m and saves energy.
 
     Args:
@@ -136,10 +127,7 @@ class PlatoonEnergy(System):
                    "and an energy budget (paper Sec. 4.2)")
     state_names = ("x_l", "v_l", "x_f", "v_f", "T_m", "T_b", "p", "e")
     signals = (
-        Signal("d", "m", "gap x_l - x_f"),
-        Signal("v_l", "m/s", "leader speed"),
-        Signal("v_f", "m/s", "follower speed"),
-        Signal("dv", "m/s", "relative speed v_l - v_f (positive: gap opening)"),
+        *GapFollowing.signals,
         Signal("T_m", "Nm", "follower motor torque (last step; < 0: regeneration)"),
         Signal("T_b", "Nm", "follower friction-brake torque (last step)"),
         Signal("p", "W", "follower electric power (last step; < 0: regeneration)"),
@@ -147,8 +135,6 @@ class PlatoonEnergy(System):
     )
     defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
     attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
-    defender_obs = ("v_l", "v_f", "d")
-    attacker_obs = ("v_l", "v_f", "d")
     noise_dim = 2
     default_spec = SPEC_PATH
     dt = 0.05
@@ -157,14 +143,7 @@ class PlatoonEnergy(System):
     evaluation_params = ("mass", "rho", "drag", "area", "rolling", "g", "brake_max")
     # The platoon's recipe (docs/platoon.md): horizon curriculum 40 -> 100 steps, the defender
     # trained against the worst of the attacker population and the worst-case scripted leaders.
-    default_hparams = {
-        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
-        "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
-        "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
-        "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
-        "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
-        "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
-    }
+    default_hparams = dict(Platoon.default_hparams)
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
         super().__init__(params, dt=dt)
@@ -217,30 +196,10 @@ class PlatoonEnergy(System):
         electric, _, _ = car.energy(x_f - state[..., 2], torque, brake, dt)
         return torch.stack((x_l, v_l, x_f, v_f, torque, brake, electric / dt, state[..., 7] + electric), -1)
 
-    def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
-        """``(v_l, v_f, d)`` ``[B, 3]`` in physical units."""
-        return torch.stack((state[..., 1], state[..., 3], state[..., 0] - state[..., 2]), dim=-1)
-
-    def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
-        """``(v_l, v_f, d)`` ``[B, 3]`` (the same as the defender's)."""
-        return self.observe_defender(state)
-
-    def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """Speeds as ``(v - 18.5) / 10``, the gap from ``[2, 10]`` to ``[-1, 1]`` (as the platoon)."""
-        mid_d, half_d = (GAP_MIN + GAP_MAX) / 2, (GAP_MAX - GAP_MIN) / 2
-        return torch.stack(((obs[..., 0] - 18.5) / 10.0, (obs[..., 1] - 18.5) / 10.0,
-                            (obs[..., 2] - mid_d) / half_d), dim=-1)
-
-    def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
-        """The same scaling as :meth:`normalise_defender_obs`."""
-        return self.normalise_defender_obs(obs)
-
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` from a trajectory ``[..., T, 8]``, each ``[..., T]``."""
-        v_l, v_f = trajectory[..., 1], trajectory[..., 3]
-        return {"d": trajectory[..., 0] - trajectory[..., 2], "v_l": v_l, "v_f": v_f, "dv": v_l - v_f,
-                "T_m": trajectory[..., 4], "T_b": trajectory[..., 5], "p": trajectory[..., 6],
-                "e": trajectory[..., 7]}
+        return {**super().signal_values(trajectory), "T_m": trajectory[..., 4],
+                "T_b": trajectory[..., 5], "p": trajectory[..., 6], "e": trajectory[..., 7]}
 
     # --- initial states -------------------------------------------------------------------
 
@@ -255,16 +214,7 @@ class PlatoonEnergy(System):
         Raises:
             ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
         """
-        ranges = {"train": ((2.0, 6.0), (15.0, 20.0), (15.0, 20.0)),
-                  "test": ((2.0, 6.0), (17.0, 20.0), (15.0, 17.0))}
-        if split not in ranges:
-            raise ValueError(f"PlatoonEnergy.sample_initial: split must be 'train' or 'test', got {split!r}")
-        if n < 0:
-            raise ValueError(f"PlatoonEnergy.sample_initial: n must be >= 0, got {n}")
-        u = torch.rand(n, 3, generator=generator, dtype=dtype, device=generator.device)
-        low = torch.tensor([r[0] for r in ranges[split]], dtype=dtype, device=u.device)
-        high = torch.tensor([r[1] for r in ranges[split]], dtype=dtype, device=u.device)
-        d0, v_l, v_f = (low + (high - low) * u).unbind(-1)
+        d0, v_l, v_f = self.initial_gap_speeds(n, generator, split, dtype)
         zero = torch.zeros_like(d0)
         return torch.stack((d0, v_l, zero, v_f, zero, zero, zero, zero), dim=-1)
 
@@ -286,8 +236,8 @@ class PlatoonEnergy(System):
 
     def scripted_environments(self) -> dict[str, Environment]:
         """Leaders that ignore the follower, one per profile of :func:`leader_profiles`."""
-        return {name: Scripted(self, "attacker", profiles)
-                for name, profiles in leader_profiles(self.car).items()}
+        return {name: profiles.Scripted(self, "attacker", torques)
+                for name, torques in leader_profiles(self.car).items()}
 
     # --- honest evaluation ----------------------------------------------------------------
 
@@ -550,7 +500,7 @@ class TorqueLagFollower(Controller):
 # --- scripted leaders -----------------------------------------------------------------------
 
 
-def leader_profiles(car: ElectricCar) -> dict[str, dict[str, Profile]]:
+def leader_profiles(car: ElectricCar) -> dict[str, dict[str, profiles.Profile]]:
     """The scripted leaders' torques (:mod:`adversarial.profiles`), by name: ``{"T_m": .., "T_b": ..}``.
 
     Levels ``"high"``/``"low"`` follow the speed-dependent box (full motor torque is
@@ -580,17 +530,17 @@ def leader_profiles(car: ElectricCar) -> dict[str, dict[str, Profile]]:
     """
     per_accel = car.mass * car.wheel / car.gear  # Nm per m/s^2
     cruise = float(car.resistance(18.5)) * per_accel
-    none = constant(0.0)
+    none = profiles.constant(0.0)
     return {
-        "constant": {"T_m": constant(cruise), "T_b": none},
-        "pulse": {"T_m": schedule([(1.0, cruise), (1.0, cruise + 3 * per_accel),
+        "constant": {"T_m": profiles.constant(cruise), "T_b": none},
+        "pulse": {"T_m": profiles.schedule([(1.0, cruise), (1.0, cruise + 3 * per_accel),
                                    (1.0, cruise - 5 * per_accel), (1.0, cruise)]), "T_b": none},
-        "random": {"T_m": smooth_random(3, amplitude=(per_accel, 3 * per_accel), frequency=(0.05, 0.5),
+        "random": {"T_m": profiles.smooth_random(3, amplitude=(per_accel, 3 * per_accel), frequency=(0.05, 0.5),
                                         offset=cruise), "T_b": none},
-        "full_throttle": {"T_m": full_high(), "T_b": none},
-        "full_brake": {"T_m": full_low(), "T_b": full_high()},
-        "bang_bang": {"T_m": bang_bang(1.0), "T_b": bang_bang(1.0, first="low")},
-        "stop_and_go": {"T_m": schedule([(6.0, cruise - 3.5 * per_accel), (4.0, cruise + 2.5 * per_accel),
+        "full_throttle": {"T_m": profiles.full_high(), "T_b": none},
+        "full_brake": {"T_m": profiles.full_low(), "T_b": profiles.full_high()},
+        "bang_bang": {"T_m": profiles.bang_bang(1.0), "T_b": profiles.bang_bang(1.0, first="low")},
+        "stop_and_go": {"T_m": profiles.schedule([(6.0, cruise - 3.5 * per_accel), (4.0, cruise + 2.5 * per_accel),
                                          (2.0, cruise)]), "T_b": none},
     }
 

@@ -138,14 +138,7 @@ class PlatoonN(System):
     # The two-car recipe (docs/training.md): the same horizon curriculum, worst-case scripted
     # leaders in the defender's objective and a diverse attacker population; twice the
     # iterations (each follower's gradient is a share of the mean over the gaps, docs/platoon-n.md).
-    default_hparams = {
-        "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
-        "iterations": 240, "attacker_steps": 1, "defender_steps": 2, "batch_size": 128,
-        "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
-        "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
-        "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
-        "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
-    }
+    default_hparams = {**Platoon.default_hparams, "iterations": 240, "batch_size": 128}
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
         super().__init__(params, dt=dt)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from adversarial import profiles
 from adversarial.checks import check_system
 from adversarial.errors import SystemCheckError
 from adversarial.pid import PID
@@ -17,16 +18,6 @@ from adversarial.policies import (
     AttackerPopulation,
     Defender,
     DefenderController,
-)
-from adversarial.profiles import (
-    Scripted,
-    bang_bang,
-    constant,
-    full_high,
-    full_low,
-    schedule,
-    sine,
-    smooth_random,
 )
 from adversarial.rollout import rollout
 from adversarial.system import ActionSpace
@@ -66,7 +57,7 @@ def _actions(system, env, steps=40, batch=3, seed=0):
 
 def test_profiles_compose_per_component():
     system = TwoOutputs(dt=0.25)
-    env = Scripted(system, "attacker", {"g": schedule([(1.0, "high"), (1.0, 0.5)]), "w": bang_bang(0.5)})
+    env = profiles.Scripted(system, "attacker", {"g": profiles.schedule([(1.0, "high"), (1.0, 0.5)]), "w": profiles.bang_bang(0.5)})
     u = _actions(system, env, steps=8)[0].numpy()
     np.testing.assert_array_equal(u[:, 0], [0.5, 0.5, -0.5, -0.5] * 2)
     np.testing.assert_array_equal(u[:, 1], [2.0] * 4 + [0.5] * 4)
@@ -74,29 +65,29 @@ def test_profiles_compose_per_component():
 
 def test_levels_and_clipping():
     system = TwoOutputs(dt=0.1)
-    env = Scripted(system, "attacker", {"w": constant(7.0), "g": full_low()})
+    env = profiles.Scripted(system, "attacker", {"w": profiles.constant(7.0), "g": profiles.full_low()})
     u = _actions(system, env, steps=3)
     assert (u[..., 0] == 0.5).all() and (u[..., 1] == 0.0).all()  # 7 is clipped to the box
-    env = Scripted(system, "attacker", {"w": sine(2.0, 1.0, offset="mid"), "g": constant("mid")})
+    env = profiles.Scripted(system, "attacker", {"w": profiles.sine(2.0, 1.0, offset="mid"), "g": profiles.constant("mid")})
     u = _actions(system, env, steps=20)
     assert u[..., 0].max() == 0.5 and u[..., 0].min() == -0.5 and (u[..., 1] == 1.0).all()
 
 
 def test_smooth_random_is_seeded_smooth_and_varied():
     system = TwoOutputs(dt=0.05)
-    env = Scripted(system, "attacker", {"w": smooth_random(amplitude=(0.1, 0.3)), "g": full_high()})
+    env = profiles.Scripted(system, "attacker", {"w": profiles.smooth_random(amplitude=(0.1, 0.3)), "g": profiles.full_high()})
     a, b, c = (_actions(system, env, 200, batch=4, seed=s)[..., 0] for s in (1, 1, 2))
     assert torch.equal(a, b) and not torch.equal(a, c)
     # smooth: a step changes it by at most sum(2 pi f A dt) = 2 pi 0.5 0.9 0.05 ~ 0.14
     assert a.diff(dim=1).abs().max() < 0.15 and a.std(dim=1).min() > 0.01
     with pytest.raises(TypeError, match="no fixed sequence"):
-        smooth_random().sequence(3, 0.1, -1.0, 1.0)
+        profiles.smooth_random().sequence(3, 0.1, -1.0, 1.0)
 
 
 def test_sequence_matches_the_rollout():
     system = TwoOutputs(dt=0.05)
-    profile = schedule([(0.3, "low"), (math.inf, 0.25)], repeat=False)
-    env = Scripted(system, "attacker", {"w": profile, "g": full_high()})
+    profile = profiles.schedule([(0.3, "low"), (math.inf, 0.25)], repeat=False)
+    env = profiles.Scripted(system, "attacker", {"w": profile, "g": profiles.full_high()})
     np.testing.assert_array_equal(_actions(system, env, 30)[0, :, 0].numpy(),
                                   profile.sequence(30, 0.05, -0.5, 0.5))
 
@@ -104,15 +95,15 @@ def test_sequence_matches_the_rollout():
 def test_bad_profiles_are_reported():
     system = TwoOutputs()
     with pytest.raises(ValueError, match=r"missing \['g'\]"):
-        Scripted(system, "attacker", {"w": constant(0.0)})
+        profiles.Scripted(system, "attacker", {"w": profiles.constant(0.0)})
     with pytest.raises(ValueError, match=r"unknown \['z'\]"):
-        Scripted(system, "attacker", {"w": constant(0.0), "g": full_low(), "z": full_low()})
+        profiles.Scripted(system, "attacker", {"w": profiles.constant(0.0), "g": profiles.full_low(), "z": profiles.full_low()})
     with pytest.raises(ValueError, match="level"):
-        constant("top")
+        profiles.constant("top")
     with pytest.raises(ValueError, match="half_period"):
-        bang_bang(0.0)
+        profiles.bang_bang(0.0)
     with pytest.raises(ValueError, match="durations"):
-        schedule([(0.0, 1.0)])
+        profiles.schedule([(0.0, 1.0)])
 
 
 def test_pid_law_on_named_observations():
@@ -157,7 +148,7 @@ def test_state_dependent_box_is_honoured_by_every_player():
             p.mul_(50)  # saturate the tanh
     u = DefenderController(defender).act(s, system.observe_defender(s), 0, None)[0]
     assert (u.abs() <= limit + 1e-12).all() and (u.abs() > 0.9 * limit).any()
-    full = Scripted(system, "defender", {"a": full_high()})
+    full = profiles.Scripted(system, "defender", {"a": profiles.full_high()})
     assert torch.equal(full.act(s, s, 0, full.reset(s))[0], limit)
     pid = PID(system, measure="x", kp=-100.0)
     assert (pid.act(s, s, 0, pid.reset(s))[0].abs() <= limit).all()
@@ -197,7 +188,7 @@ def test_default_plot_draws_units_thresholds_and_time_unit():
         time_unit = "min"
 
     system = Minutes(dt=1.0)
-    run = rollout(system, PID(system, measure="x", kp=-1.0), Scripted(system, "attacker", {"w": full_high()}),
+    run = rollout(system, PID(system, measure="x", kp=-1.0), profiles.Scripted(system, "attacker", {"w": profiles.full_high()}),
                   torch.full((1, 2), 0.5), 5)
     arrays = {k: v[0].numpy() for k, v in system.signal_values(run.states).items()}
     runs = {"pd": {**arrays, "u_a": run.u_a[0].numpy(), "u_e": run.u_e[0].numpy()}}

@@ -36,11 +36,6 @@ def system() -> CartPole:
     return CartPole()
 
 
-@pytest.fixture(scope="module")
-def test_states(system: CartPole) -> torch.Tensor:
-    return system.sample_initial(300, torch.Generator().manual_seed(0), "test", F64)
-
-
 def _state(x=0.0, v=0.0, theta=0.0, omega=0.0, target=0.0) -> torch.Tensor:
     return torch.tensor([[x, v, theta, omega, target, 0.0, 0.0, 0.0]], dtype=F64)
 

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from adversarial.errors import ConfigError
+from adversarial.profiles import Scripted, constant
 from adversarial.rollout import rollout
 from adversarial.system import Controller, Verdict
 from stl_adversarial_plugins._vehicle import (
@@ -26,11 +27,6 @@ def system() -> Platoon:
 
 
 @pytest.fixture(scope="module")
-def test_states(system: Platoon) -> torch.Tensor:
-    return system.sample_initial(300, torch.Generator().manual_seed(0), "test", F64)
-
-
-@pytest.fixture(scope="module")
 def codes(system: Platoon, test_states: torch.Tensor) -> torch.Tensor:
     return system.certify(test_states, 200)
 
@@ -40,15 +36,9 @@ def _gap_ok(system: Platoon, run) -> torch.Tensor:
     return ((d > 2) & (d < 10)).all(dim=1)
 
 
-class _Constant(Controller):
-    def __init__(self, value: float) -> None:
-        self.value = value
-
-    def reset(self, state, generator=None):
-        return None
-
-    def act(self, state, obs, step, memory):
-        return state.new_full((state.shape[0], 1), self.value), None
+def _constant(system: Platoon, accel: float) -> Scripted:
+    """A follower that holds one acceleration (open loop)."""
+    return Scripted(system, "defender", {"a_f": constant(accel)})
 
 
 # --- protocol -------------------------------------------------------------------------------
@@ -206,7 +196,7 @@ def test_paper_pid_is_the_weak_baseline_it_was(system: Platoon, test_states) -> 
 @pytest.mark.parametrize("name", LEADERS)
 def test_scripted_leaders_respect_the_box_and_are_seeded(system: Platoon, test_states, name) -> None:
     env = system.scripted_environments()[name]
-    runs = [rollout(system, _Constant(0.0), env, test_states[:20], 120,
+    runs = [rollout(system, _constant(system, 0.0), env, test_states[:20], 120,
                     generator=torch.Generator().manual_seed(5)) for _ in range(2)]
     u = runs[0].u_e
     assert u.shape == (20, 120, 1) and u.min() >= -5 and u.max() <= 5
@@ -218,7 +208,7 @@ def test_scripted_profiles_do_what_they_say(system: Platoon) -> None:
     envs = system.scripted_environments()
 
     def accel(name: str, steps: int = 160) -> np.ndarray:
-        return rollout(system, _Constant(0.0), envs[name], s, steps).u_e[0, :, 0].numpy()
+        return rollout(system, _constant(system, 0.0), envs[name], s, steps).u_e[0, :, 0].numpy()
 
     assert (accel("full_throttle") == 5).all() and (accel("full_brake") == -5).all()
     assert np.allclose(accel("constant"), system.car.friction)
@@ -252,7 +242,7 @@ def test_lost_states_defeat_every_follower_we_have(system: Platoon, test_states,
     lost = codes == Verdict.LOST
     assert lost.float().mean() > 0.6
     followers = dict(system.baselines())
-    followers["full_throttle"] = _Constant(5.0)  # the best response to a full-throttle leader
+    followers["full_throttle"] = _constant(system, 5.0)  # the best response to a full-throttle leader
     followers["lag"] = system.certificate_controller(test_states, 200)
     for follower in followers.values():
         survives = torch.ones(len(test_states), dtype=torch.bool)
