@@ -38,24 +38,17 @@ as a new run with the edited spec (``config.json`` records its ``parent``).
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
-import platform
-import shutil
-import subprocess
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from adversarial import runs
 from stl._main import DEBUG_ENV, guarded
-from stl._output import atomic_write
 from stl.errors import STLError
 
-__all__ = ["eval_main", "train_main"]
+__all__ = ["eval_main", "run_settings", "train_main"]
 
-CONFIG_JSON, SPEC_FILE = "config.json", "spec.stl"
 
 
 def _train_parser() -> argparse.ArgumentParser:
@@ -92,6 +85,24 @@ def _train_parser() -> argparse.ArgumentParser:
     return p
 
 
+def run_settings(argv: Sequence[str]) -> runs.RunSettings:
+    """The new run an ``advtrain`` command line asks for (advsweep's trials are advtrain
+    command lines, recorded as such).
+
+    Example:
+        >>> run_settings(["--plugin", "platoon", "--set", "iterations=5", "--seed", "2"])
+        RunSettings(plugin='platoon', spec=None, config=None, sets=('iterations=5',), system=(), dt=None, iterations=None, seed=2, device=None, out=None)
+    """
+    return _run_settings(_train_parser().parse_args(list(argv)))
+
+
+def _run_settings(args: argparse.Namespace) -> runs.RunSettings:
+    return runs.RunSettings(plugin=args.plugin, spec=args.spec, config=args.config,
+                            sets=tuple(args.set), system=tuple(args.system), dt=args.dt,
+                            iterations=args.iterations, seed=args.seed, device=args.device,
+                            out=args.out)
+
+
 def _fail(prog: str, err: BaseException) -> int:
     print(f"{prog}: error: {err}", file=sys.stderr)
     context = err.context() if isinstance(err, STLError) else ""
@@ -100,65 +111,20 @@ def _fail(prog: str, err: BaseException) -> int:
     return 2
 
 
-def _git_commit() -> str | None:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5, cwd=Path(__file__).resolve().parent)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
 
 
-def _versions() -> dict[str, str]:
-    import numpy
-    import torch
-
-    try:
-        from importlib.metadata import version
-
-        own = version("stl-adversarial")
-    except Exception:
-        import stl
-
-        own = getattr(stl, "__version__", "unknown")
-    return {"python": platform.python_version(), "torch": torch.__version__,
-            "numpy": numpy.__version__, "stl-adversarial": own}
 
 
-def _write_text(path: Path, text: str) -> None:
-    # Atomic (a temporary file renamed over the old one, removed on failure): a reader never
-    # sees half a record.
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
-def _write_json(path: Path, data: Any) -> None:
-    _write_text(path, json.dumps(data, indent=2) + "\n")
 
 
-def _sha256(text: str) -> str:
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
-# Every name advtrain writes in a run directory: none may be a symbolic link (whose target,
-# anywhere on the machine, would be replaced).
-_RUN_NAMES = (CONFIG_JSON, SPEC_FILE, "checkpoint.pt", "metrics.jsonl", "report.json", "report.md",
-              "plots", "scenarios", "evaluation.json", "score.json")
 
 
-def _refuse_links(run_dir: Path) -> None:
-    from adversarial.errors import TrainingError
-
-    for name in _RUN_NAMES:
-        if (run_dir / name).is_symlink():
-            raise TrainingError(f"{run_dir / name} is a symbolic link; advtrain writes only "
-                                "regular files in a run directory: remove it or choose another --out")
 
 
-def _set_threads(threads: int | None) -> None:
-    import torch
-
-    if threads is not None:
-        torch.set_num_threads(threads)
 
 
 def _list_plugins() -> int:
@@ -173,12 +139,6 @@ def _list_plugins() -> int:
     return 0
 
 
-def _load_spec(path: str | Path, system: Any) -> Any:
-    from stl.spec import load_spec
-
-    spec = load_spec(path)
-    spec.check_signals(system.signal_names())
-    return spec
 
 
 def _print_table(report: dict[str, Any]) -> None:
@@ -226,231 +186,26 @@ def _num(x: Any) -> str:
     return f"{x:.4g}" if isinstance(x, float) else str(x)
 
 
-def _system_values(config_file: str | None, pairs: Sequence[str]) -> dict[str, Any]:
-    """System parameters: the TOML ``[system]`` table, then ``--system KEY=VALUE`` in order."""
-    from adversarial.config import read_config_file
-    from adversarial.params import parse_pair
-
-    values = dict(read_config_file(config_file)[1]) if config_file else {}
-    for text in pairs:
-        key, value = parse_pair(text, "--system")
-        values[key] = value
-    return values
 
 
-def _checked_system(cls: Any, params: Any, dt: Any) -> Any:
-    """The plugin instance, after it passed the conformance check (else SystemCheckError)."""
-    from adversarial.checks import check_system
-    from adversarial.registry import make_system
-
-    system = make_system(cls, params, dt)
-    check_system(system)
-    return system
 
 
-def _system_record(system: Any) -> dict[str, Any]:
-    from adversarial.params import to_json
-
-    return {"dt": system.dt, "params": to_json(system.params)}
 
 
-def _check_device(device: str) -> None:
-    import torch
-
-    from adversarial.errors import ConfigError
-
-    if not device.startswith("cuda"):
-        return
-    if not torch.cuda.is_available():
-        raise ConfigError(f"device = {device!r}: CUDA is not available here (torch "
-                          f"{torch.__version__}, {torch.cuda.device_count()} GPU(s)); use --device cpu")
-    index = int(device.partition(":")[2] or 0)
-    if index >= torch.cuda.device_count():
-        raise ConfigError(f"device = {device!r}: this machine has {torch.cuda.device_count()} GPU(s)")
 
 
-def _evaluate_and_report(trainer: Any, run_dir: Path, out_dir: Path | None = None) -> dict[str, Any]:
-    from adversarial.evaluation import evaluate
-    from adversarial.report import write_report
-    from adversarial.score import SCORE_JSON, score_evaluation
-    from adversarial.training import METRICS, read_metrics
-
-    ev = evaluate(trainer.system, trainer.spec, trainer.defender, trainer.attacker, trainer.config)
-    metrics = read_metrics(run_dir / METRICS)
-    report = write_report(out_dir or run_dir, trainer.system, ev,
-                          train_seconds=trainer.train_seconds, iterations=trainer.iteration,
-                          metrics=metrics)
-    _write_json((out_dir or run_dir) / SCORE_JSON, score_evaluation(ev).to_dict())
-    return report
 
 
-def _read_record(run_dir: Path) -> dict[str, Any]:
-    from adversarial.errors import TrainingError
-
-    cfg_path = run_dir / CONFIG_JSON
-    if not cfg_path.is_file():
-        raise TrainingError(f"{run_dir} is not a run directory (no {CONFIG_JSON})")
-    try:
-        saved = json.loads(cfg_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise TrainingError(f"{cfg_path}: invalid JSON: {exc}") from None
-    if not isinstance(saved, dict):
-        raise TrainingError(f"{cfg_path}: expected a JSON object, got {type(saved).__name__}")
-    for key, kind in (("plugin", str), ("config", dict)):
-        if not isinstance(saved.get(key), kind):
-            raise TrainingError(f"{cfg_path}: {key!r} is missing or not a {kind.__name__}")
-    system = saved.get("system", {"params": {}})
-    if not (isinstance(system, dict) and isinstance(system.get("params", {}), dict)):
-        raise TrainingError(f"{cfg_path}: 'system' must be an object with a 'params' object")
-    return saved
 
 
-def _open_run(run_dir: Path, device: str | None = None, iterations: int | None = None,
-              system_changes: Sequence[str] = ()) -> tuple[Any, dict[str, Any]]:
-    """A :class:`Trainer` restored from ``run_dir`` (config.json, spec.stl, checkpoint.pt).
-
-    ``system_changes`` (``KEY=VALUE``, adveval only) change parameters the plugin lists in
-    ``evaluation_params``; the networks are then loaded into the changed system.
-    """
-    from adversarial.config import resolve_config
-    from adversarial.errors import ConfigError, TrainingError
-    from adversarial.registry import load_plugin
-    from adversarial.training import CHECKPOINT, Trainer
-
-    saved = _read_record(run_dir)
-    cls = load_plugin(saved["plugin"])
-    recorded = dict(saved["config"])
-    record = saved.get("system", {})
-    params = dict(record.get("params", {}))
-    dt = recorded.get("dt", record.get("dt"))
-    trained = _checked_system(cls, params, dt)
-    system = trained
-    if system_changes:
-        changes = _system_values(None, system_changes)
-        allowed = tuple(trained.evaluation_params)
-        refused = [k for k in changes if k not in allowed]
-        if refused:
-            raise ConfigError(
-                f"--system {refused[0]}: plugin {trained.name!r} does not declare that its trained "
-                f"networks fit another {refused[0]} (evaluation_params: "
-                f"{', '.join(allowed) if allowed else 'none'})")
-        system = _checked_system(cls, {**params, **changes}, trained.dt)
-        _check_same_interfaces(trained, system)
-    cfg = resolve_config(recorded=recorded, iterations=iterations, device=device)
-    _check_device(cfg.device)
-    _check_spec_unchanged(run_dir, saved)
-    spec = _load_spec(run_dir / SPEC_FILE, system)
-    trainer = Trainer(system, spec, cfg, run_dir)
-    trainer.load_checkpoint(run_dir / CHECKPOINT)
-    if iterations is not None and iterations < trainer.iteration:
-        raise TrainingError(f"--iterations {iterations} is below the {trainer.iteration} iterations "
-                            f"already done in {run_dir}; give at least {trainer.iteration}")
-    return trainer, saved
 
 
-def _check_spec_unchanged(run_dir: Path, saved: dict[str, Any]) -> None:
-    """The run's spec.stl is the one it was trained on (its recorded sha256), or an error."""
-    from adversarial.errors import TrainingError
-
-    recorded = saved.get("spec_sha256")
-    path = run_dir / SPEC_FILE
-    if recorded is None or not path.is_file():  # older runs recorded no hash; load_spec reports
-        return
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrainingError(f"cannot read {path}: {exc}") from None
-    if _sha256(text) != recorded:
-        raise TrainingError(
-            f"{path} was edited after the run recorded it (sha256 {_sha256(text)[:12]}, recorded "
-            f"{str(recorded)[:12]}): the run record must stay true; restore it, or continue from "
-            f"this checkpoint with the edited spec as a new run: advtrain --resume {run_dir} "
-            "--new-run NEW_DIR")
 
 
-def _fork_run(run_dir: Path, new_dir: Path, argv: Sequence[str]) -> None:
-    """Start ``new_dir`` from ``run_dir``'s checkpoint with ``run_dir``'s current spec.stl.
-
-    The new run records where it came from (``parent``: run, iteration, the spec hash the parent
-    recorded); ``run_dir`` itself is not touched.
-    """
-    from adversarial.errors import TrainingError
-    from adversarial.training import CHECKPOINT, METRICS, read_metrics
-
-    saved = _read_record(run_dir)
-    if new_dir.exists() and any(new_dir.iterdir()):
-        raise TrainingError(f"--new-run {new_dir}: the directory exists and is not empty")
-    if not (run_dir / CHECKPOINT).is_file():
-        raise TrainingError(f"{run_dir} has no {CHECKPOINT} to start a new run from")
-    try:
-        spec_text = (run_dir / SPEC_FILE).read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrainingError(f"cannot read {run_dir / SPEC_FILE}: {exc}") from None
-    import torch
-
-    ckpt = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=True)
-    iteration = int(ckpt.get("iteration", 0)) if isinstance(ckpt, dict) else 0
-    new_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write(new_dir / CHECKPOINT, lambda tmp: shutil.copyfile(run_dir / CHECKPOINT, tmp))
-    records = [r for r in read_metrics(run_dir / METRICS) if r["iteration"] <= iteration]
-    _write_text(new_dir / METRICS, "".join(json.dumps(r) + "\n" for r in records))
-    _write_text(new_dir / SPEC_FILE, spec_text)
-    _write_json(new_dir / CONFIG_JSON, {
-        **saved, "spec_sha256": _sha256(spec_text), "command": ["advtrain", *argv],
-        "created": time.strftime("%Y%m%d-%H%M%S"),
-        "parent": {"run": str(run_dir), "iteration": iteration,
-                   "spec_sha256": saved.get("spec_sha256")},
-    })
 
 
-def _check_same_interfaces(trained: Any, changed: Any) -> None:
-    """The networks of ``trained`` fit ``changed``: same observation and action sizes."""
-    from adversarial.errors import ConfigError
-
-    # A defender shared by K copies maps one block of observations to one block of actions.
-    for what, get in (("defender observations per copy", lambda s: len(s.defender_obs) // s.defender_copies),
-                      ("attacker observations", lambda s: len(s.attacker_obs)),
-                      ("defender actions per copy", lambda s: s.defender_action.dim // s.defender_copies),
-                      ("attacker actions", lambda s: s.attacker_action.dim),
-                      ("noise_dim", lambda s: s.noise_dim)):
-        if get(trained) != get(changed):
-            raise ConfigError(f"--system: the changed system has {get(changed)} {what}, the trained "
-                              f"networks {get(trained)}; they do not fit")
 
 
-def _new_run(args: argparse.Namespace, argv: Sequence[str]) -> tuple[Any, Path]:
-    from adversarial.config import resolve_config, user_values
-    from adversarial.errors import TrainingError
-    from adversarial.registry import load_plugin
-    from adversarial.training import CHECKPOINT, Trainer
-
-    if not args.plugin:
-        raise TrainingError("give --plugin NAME (see --list-plugins) or --resume RUN_DIR")
-    cls = load_plugin(args.plugin)
-    # dt is needed to create the system, whose declarations (default_hparams) come next.
-    dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
-    system = _checked_system(cls, _system_values(args.config, args.system), dt)
-    cfg = resolve_config(plugin_defaults=system.default_hparams, config_file=args.config,
-                         overrides=args.set, iterations=args.iterations, seed=args.seed,
-                         device=args.device, dt=system.dt)
-    _check_device(cfg.device)
-    spec_path = Path(args.spec) if args.spec else Path(system.default_spec)
-    spec = _load_spec(spec_path, system)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = Path(args.out) if args.out else Path("runs") / f"{args.plugin}-{stamp}"
-    if (run_dir / CHECKPOINT).exists():
-        raise TrainingError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
-    _refuse_links(run_dir)
-    trainer = Trainer(system, spec, cfg, run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    _write_text(run_dir / SPEC_FILE, spec.text)
-    _write_json(run_dir / CONFIG_JSON, {
-        "plugin": args.plugin, "config": cfg.to_dict(), "system": _system_record(system),
-        "seed": cfg.seed, "spec": str(spec_path), "spec_sha256": _sha256(spec.text),
-        "versions": _versions(),
-        "command": ["advtrain", *argv], "git_commit": _git_commit(), "created": stamp,
-    })
-    return trainer, run_dir
 
 
 def _check_plugin(args: argparse.Namespace) -> int:
@@ -459,7 +214,7 @@ def _check_plugin(args: argparse.Namespace) -> int:
 
     cls = load_plugin(args.check_plugin)
     dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
-    system = _checked_system(cls, _system_values(args.config, args.system), dt)
+    system = runs.checked_system(cls, runs.system_values(args.config, args.system), dt)
     print(f"plugin {args.check_plugin!r} conforms ({type(system).__module__}.{type(system).__name__},"
           f" dt = {system.dt:g}, {system.params})")
     return 0
@@ -527,11 +282,11 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                                     "--iterations and --device may change")
             run_dir = Path(args.resume)
             if args.new_run:
-                _fork_run(run_dir, Path(args.new_run), argv)
+                runs.fork_run(run_dir, Path(args.new_run), ["advtrain", *argv])
                 run_dir = Path(args.new_run)
-            trainer, _ = _open_run(run_dir, args.device, args.iterations)
+            trainer, _ = runs.open_run(run_dir, args.device, args.iterations)
         else:
-            trainer, run_dir = _new_run(args, argv)
+            trainer, run_dir = runs.new_run(_run_settings(args), ["advtrain", *argv])
         callbacks = []
         if args.tensorboard:
             from adversarial.tensorboard import TensorBoardLog
@@ -539,7 +294,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             callbacks.append(TensorBoardLog(args.tensorboard))
     except (STLError, OSError) as err:
         return _fail("advtrain", err)
-    _set_threads(trainer.config.threads)
+    runs.set_threads(trainer.config.threads)
     try:
         result = trainer.train(progress=not args.no_progress, callbacks=callbacks)
     except TrainingError as err:  # diverged: exit 1
@@ -563,7 +318,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.no_eval:
         return 0
     try:
-        report = _evaluate_and_report(trainer, run_dir)
+        report = runs.evaluate_and_report(trainer, run_dir)
     except TrainingError as err:  # the attacker's adaptation diverged
         print(f"advtrain: error: {err}", file=sys.stderr)
         return 1
@@ -605,21 +360,21 @@ def _evaluate(args: argparse.Namespace, argv: Sequence[str]) -> int:
     trainer, evaluating = None, False
     try:
         if not (args.out or args.system):
-            _refuse_links(run_dir)
-        trainer, _ = _open_run(run_dir, args.device, system_changes=args.system)
+            runs.refuse_links(run_dir)
+        trainer, _ = runs.open_run(run_dir, args.device, system_changes=args.system)
         out_dir = Path(args.out) if args.out else None
         if args.system and out_dir is None:
             out_dir = run_dir / ("eval-" + ",".join(t.replace(" ", "") for t in args.system))
         if out_dir is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
-            _write_json(out_dir / "evaluation.json", {
-                "run": str(run_dir), "system": _system_record(trainer.system),
-                "changes": list(args.system), "versions": _versions(),
+            runs.write_json(out_dir / "evaluation.json", {
+                "run": str(run_dir), "system": runs.system_record(trainer.system),
+                "changes": list(args.system), "versions": runs.versions(),
                 "command": ["adveval", *argv],
             })
-        _set_threads(trainer.config.threads)
+        runs.set_threads(trainer.config.threads)
         evaluating = True
-        report = _evaluate_and_report(trainer, run_dir, out_dir)
+        report = runs.evaluate_and_report(trainer, run_dir, out_dir)
     except TrainingError as err:
         if evaluating:  # the attacker's adaptation diverged
             print(f"adveval: error: {err}", file=sys.stderr)

@@ -21,13 +21,14 @@ rolls a population out with the same :func:`repeat_members` / :func:`per_member`
 
 Example:
     >>> import torch
-    >>> from stl import parse_spec
-    >>> from tests.adversarial.toy import DoubleIntegrator
-    >>> toy = DoubleIntegrator(dt=0.05)
-    >>> game = Game(toy, parse_spec("require p: abs(x) <= 1"), h=2)
-    >>> pop = AttackerPopulation(toy, members=3, generator=torch.Generator().manual_seed(0))
-    >>> J, ok = game.against_population(torch.zeros(4, 2), toy.baselines()["pd"], pop, 5,
-    ...                                 generator=torch.Generator().manual_seed(1))
+    >>> from adversarial.registry import load_plugin, make_system
+    >>> from stl.spec import load_spec
+    >>> platoon = make_system(load_plugin("platoon"))
+    >>> game = Game(platoon, load_spec(platoon.default_spec), h=10)
+    >>> pop = AttackerPopulation(platoon, members=3, generator=torch.Generator().manual_seed(0))
+    >>> initial = platoon.sample_initial(4, torch.Generator().manual_seed(1), "test")
+    >>> J, ok = game.against_population(initial, platoon.baselines()["pid"], pop, 20,
+    ...                                 generator=torch.Generator().manual_seed(2))
     >>> J.shape, ok.shape
     (torch.Size([3, 4]), torch.Size([3, 4]))
 """

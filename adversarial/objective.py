@@ -28,7 +28,7 @@ import torch
 
 from stl.backends.torch import sliding_robustness
 
-__all__ = ["combine", "combined_robustness", "objective", "objective_per_sample", "window_robustness"]
+__all__ = ["combine", "objective", "window_robustness"]
 
 
 def window_robustness(
@@ -59,20 +59,6 @@ def window_robustness(
     }
 
 
-def combined_robustness(
-    spec: Any,
-    signals: Mapping[str, torch.Tensor],
-    h: int,
-    *,
-    dt: float,
-    semantics: str = "exact",
-    temperature: float | None = None,
-) -> torch.Tensor:
-    """``R_Phi`` of every window: the weighted mean of the requirements, ``[B, T - h + 1]``."""
-    per_req = window_robustness(spec, signals, h, dt=dt, semantics=semantics, temperature=temperature)
-    return combine(spec, per_req)
-
-
 def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:
     """Weighted mean ``sum_i alpha_i * values[phi_i] / sum_i alpha_i`` over the spec's requirements.
 
@@ -88,21 +74,6 @@ def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:
     return sum(w * values[req.name] for w, req in zip(weights, spec.requirements)) / total
 
 
-def objective_per_sample(
-    spec: Any,
-    signals: Mapping[str, torch.Tensor],
-    h: int,
-    *,
-    dt: float,
-    semantics: str = "exact",
-    temperature: float | None = None,
-) -> torch.Tensor:
-    """``J(s_0)`` per rollout: the sum over windows of ``R_Phi``, shape ``[B]``."""
-    return combined_robustness(
-        spec, signals, h, dt=dt, semantics=semantics, temperature=temperature
-    ).sum(dim=-1)
-
-
 def objective(
     spec: Any,
     signals: Mapping[str, torch.Tensor],
@@ -111,8 +82,17 @@ def objective(
     dt: float,
     semantics: str = "exact",
     temperature: float | None = None,
+    per_sample: bool = False,
 ) -> torch.Tensor:
-    """The training objective: :func:`objective_per_sample` averaged over the batch (a scalar)."""
-    return objective_per_sample(
-        spec, signals, h, dt=dt, semantics=semantics, temperature=temperature
-    ).mean()
+    """The training objective J: the sum over windows of ``R_Phi``, averaged over the batch.
+
+    Args:
+        spec, signals, h, dt, semantics, temperature: as :func:`window_robustness`.
+        per_sample: return ``J(s_0)`` of every rollout, ``[B]``, instead of their mean.
+
+    Returns:
+        a scalar tensor (``[B]`` with ``per_sample``).
+    """
+    per_req = window_robustness(spec, signals, h, dt=dt, semantics=semantics, temperature=temperature)
+    J = combine(spec, per_req).sum(dim=-1)
+    return J if per_sample else J.mean()

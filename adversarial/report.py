@@ -36,7 +36,7 @@ import numpy as np
 
 from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import System, Verdict
-from stl._output import atomic_write
+from stl._output import atomic_write, atomic_write_text
 
 __all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
            "write_report"]
@@ -60,11 +60,6 @@ def evaluated_spec(spec: Any) -> str:
     lines += [f"require {req.name}: G({req.formula}) weight {float(req.weight)!r}"
               for req in spec.requirements]
     return "\n".join(lines) + "\n"
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def _atomic_savefig(figure: Any, path: Path) -> None:
@@ -300,10 +295,10 @@ def write_report(
         i = s["state_index"]
         name = f"scenarios/{s['controller']}-{s['rank']}.csv"
         run = _run_arrays(system, r.states[i], r.u_a[i], r.u_e[i])
-        _atomic_write(run_dir / name, _scenario_csv(system, ev.time, run))
+        atomic_write_text(run_dir / name, _scenario_csv(system, ev.time, run))
         scenarios.append({**s, "file": name})
     if scenarios and ev.spec is not None:
-        _atomic_write(run_dir / SCENARIO_SPEC, evaluated_spec(ev.spec))
+        atomic_write_text(run_dir / SCENARIO_SPEC, evaluated_spec(ev.spec))
     plot_files: list[Path] = []
     if plots:
         pdir = run_dir / "plots"
@@ -325,6 +320,6 @@ def write_report(
         "plots": [str(p.relative_to(run_dir)) for p in plot_files],
     }
     report = _json_safe(report)
-    _atomic_write(run_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")
-    _atomic_write(run_dir / REPORT_MD, _markdown(report))
+    atomic_write_text(run_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")
+    atomic_write_text(run_dir / REPORT_MD, _markdown(report))
     return report

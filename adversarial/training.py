@@ -54,7 +54,7 @@ from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
 from adversarial.system import Environment, System
 from stl._names import did_you_mean
-from stl._output import atomic_write
+from stl._output import atomic_write, atomic_write_text
 
 __all__ = ["CHECKPOINT", "METRICS", "Callback", "read_metrics", "Checkpoints", "MetricsLog", "Progress",
            "TrainResult", "Trainer"]
@@ -476,7 +476,7 @@ class MetricsLog(Callback):
         if self.path.exists():
             keep = [r for r in read_metrics(self.path) if r["iteration"] <= trainer.iteration]
             text = "".join(json.dumps(r) + "\n" for r in keep)
-            atomic_write(self.path, lambda tmp: Path(tmp).write_text(text), what="metrics")
+            atomic_write_text(self.path, text, what="metrics")
         self.file = self.path.open("a")
 
     def on_iteration_end(self, trainer: Trainer, record: dict[str, Any]) -> None:

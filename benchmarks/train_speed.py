@@ -32,7 +32,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adversarial.objective import objective  # noqa: E402
+from adversarial.game import Game, adam_step  # noqa: E402
 from adversarial.policies import (  # noqa: E402
     AttackerEnvironment,
     AttackerPopulation,
@@ -40,7 +40,6 @@ from adversarial.policies import (  # noqa: E402
     DefenderController,
 )
 from adversarial.registry import make_system  # noqa: E402
-from adversarial.rollout import rollout  # noqa: E402
 from stl.spec import load_spec  # noqa: E402
 
 
@@ -71,16 +70,14 @@ def measure(system, spec, batch: int, H: int, h: int, repeats: int, device: torc
     opt = torch.optim.Adam(defender.parameters(), lr=1e-3)
     noise = torch.Generator(device=device).manual_seed(0)
     initial = system.sample_initial(batch, gen, "train", torch.float32).to(device)
+    game, controller, environment = Game(system, spec, h), DefenderController(defender), AttackerEnvironment(attacker)
     times = []
     for i in range(repeats + 3):  # three warm-up steps
         _sync(device)
         start = time.perf_counter()
-        run = rollout(system, DefenderController(defender), AttackerEnvironment(attacker), initial, H,
-                      generator=noise)
-        J = objective(spec, system.signal_values(run.states), h, dt=system.dt)
-        opt.zero_grad()
-        (-J).backward()
-        opt.step()
+        # The training's own step: the shared game's rollout and J, then the defender's Adam step.
+        J, _ = game.play(initial, controller, environment, H, generator=noise)
+        adam_step(-J.mean(), defender, opt, None, "in the benchmark")
         _sync(device)
         if i >= 3:
             times.append(time.perf_counter() - start)

@@ -127,3 +127,20 @@ def test_one_did_you_mean():
                 if "difflib" in names:
                     users.append(name)
     assert users == ["stl._names"]
+
+
+def test_one_atomic_write():
+    """Only stl._output renames a temporary file over an output (every other module calls it)."""
+    users = set()
+    for name, path in module_files().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+                continue
+            attr = node.func.attr
+            # os.replace(a, b) and tempfile.mkstemp(), or path.replace(target) / .rename(target)
+            one_path = len(node.args) == 1 and not node.keywords  # not dataclasses.replace(x, **kw)
+            if attr == "mkstemp" or (attr in ("replace", "rename") and one_path):
+                users.add(name)
+            if attr == "replace" and getattr(node.func.value, "id", "") == "os":
+                users.add(name)
+    assert users == {"stl._output"}

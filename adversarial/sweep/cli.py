@@ -167,9 +167,9 @@ def _interrupted(grid: Any, expected: int) -> bool:
 
 
 def _run(args: argparse.Namespace, argv: list[str], resume: bool) -> int:
-    from adversarial.cli import _checked_system, _load_spec, _system_values
     from adversarial.config import parse_override, resolve_config, user_values
     from adversarial.registry import load_plugin
+    from adversarial.runs import checked_system, load_checked_spec, system_values
     from adversarial.sweep.space import SearchSpace, load_space
 
     if not args.plugin:
@@ -188,11 +188,11 @@ def _run(args: argparse.Namespace, argv: list[str], resume: bool) -> int:
     cls = load_plugin(args.plugin)
     # As advtrain: dt first (it creates the system), then the system's declared defaults.
     dt = user_values(config_file=args.config, overrides=args.set, dt=args.dt).get("dt")
-    system = _checked_system(cls, _system_values(args.config, args.system), dt)
+    system = checked_system(cls, system_values(args.config, args.system), dt)
     cfg = resolve_config(plugin_defaults=system.default_hparams, config_file=args.config,
                          overrides=args.set, seed=args.seed, dt=system.dt)
     spec_path = str(Path(args.spec).resolve() if args.spec else Path(system.default_spec))
-    spec = _load_spec(spec_path, system)
+    spec = load_checked_spec(spec_path, system)
     space = load_space(args.space) if args.space else None
     fixed_keys = [parse_override(s)[0] for s in args.set]
     if space is not None:
@@ -211,9 +211,9 @@ def _run(args: argparse.Namespace, argv: list[str], resume: bool) -> int:
         raise _BadInput(f"{out} already holds a sweep; continue it with --resume {out}")
     out.mkdir(parents=True, exist_ok=True)
     if not resume:
-        from adversarial.cli import _write_json
+        from adversarial.runs import write_json
 
-        _write_json(out / SWEEP_JSON, {"argv": argv, "created": time.strftime("%Y%m%d-%H%M%S"),
+        write_json(out / SWEEP_JSON, {"argv": argv, "created": time.strftime("%Y%m%d-%H%M%S"),
                                        "cwd": os.getcwd()})
     eval_every = args.eval_every if args.eval_every is not None else \
         space.settings.get("eval_every", max(1, cfg.iterations // 6))
@@ -362,8 +362,8 @@ def _study(ctx: Any, directory: Path, title: str, extra: Sequence[str]) -> dict[
 
 
 def _compare(out: Path, best: dict[str, Any], base: dict[str, Any]) -> None:
-    from adversarial.sweep.leaderboard import _atomic_write
     from adversarial.sweep.study import cell
+    from stl._output import atomic_write_text
 
     lines = ["# Best against base configuration", "",
              "Each cell: mean [95% confidence interval] (minimum) over the seeds.", "",
@@ -373,7 +373,7 @@ def _compare(out: Path, best: dict[str, Any], base: dict[str, Any]) -> None:
                      f"{cell(r['train_seconds'], 1)} |")
     verdict = _verdict(best["score"], base["score"])
     lines += ["", verdict, ""]
-    _atomic_write(out / "comparison.md", "\n".join(lines))
+    atomic_write_text(out / "comparison.md", "\n".join(lines))
     print(verdict)
 
 

@@ -23,6 +23,7 @@ from typing import Any
 from adversarial.score import read_score
 from adversarial.sweep.space import WEIGHT, Dimension, setting_text
 from adversarial.sweep.trial import read_error
+from stl._output import atomic_write, atomic_write_text
 
 __all__ = ["DONE", "ERROR", "STOPPED", "Row", "best_toml", "influence", "leaderboard_rows",
            "plot_influence", "print_leaderboard", "write_leaderboard"]
@@ -131,7 +132,7 @@ def write_leaderboard(rows: Sequence[Row], keys: Sequence[str], out: Path) -> Pa
     for row, r in zip(body, rows):
         writer.writerow([*row, str(r.run_dir)])
     path = out / LEADERBOARD_CSV
-    _atomic_write(path, buf.getvalue())
+    atomic_write_text(path, buf.getvalue())
     return path
 
 
@@ -191,9 +192,9 @@ def best_toml(row: Row, keys: Sequence[str], out: Path) -> Path:
     lines.append("[train]")
     lines += [f"{k} = {_toml_value(v)}" for k, v in hparams.items() if k not in _DROP]
     path = out / BEST_TOML
-    _atomic_write(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines) + "\n")
     if any(k.startswith(WEIGHT) for k in keys):
-        _atomic_write(out / BEST_SPEC, (row.run_dir / "spec.stl").read_text())
+        atomic_write_text(out / BEST_SPEC, (row.run_dir / "spec.stl").read_text())
     return path
 
 
@@ -257,14 +258,6 @@ def plot_influence(rows: Sequence[Row], ranked: Sequence[tuple[Dimension, float]
         ax.set_ylabel("score")
     fig.suptitle("sweep score against the most influential hyperparameters")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix.lstrip("."), dpi=110,
+                                               bbox_inches="tight"))
     return path
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)

@@ -136,9 +136,9 @@ def markdown(result: dict[str, Any], title: str, level: int = 1) -> str:
 def write_study(result: dict[str, Any], out: Path, title: str) -> None:
     """``study.json``, ``study.csv`` (one line per row, plus ``score`` and ``train_seconds``) and
     ``study.md`` in ``out``, each written atomically."""
-    from adversarial.sweep.leaderboard import _atomic_write
+    from stl._output import atomic_write_text
 
-    _atomic_write(out / STUDY_JSON, json.dumps(_safe(result), indent=2) + "\n")
+    atomic_write_text(out / STUDY_JSON, json.dumps(_safe(result), indent=2) + "\n")
     stats = ["n", "mean", "min", "max", "sd", "ci_low", "ci_high"]
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
@@ -147,8 +147,8 @@ def write_study(result: dict[str, Any], out: Path, title: str) -> None:
         writer.writerow([name, "", "", "", "", *(result[name][s] for s in stats)])
     for r in result["rows"]:
         writer.writerow(["satisfied_fraction", *(r[k] for k in _KEY), *(r[s] for s in stats)])
-    _atomic_write(out / STUDY_CSV, buf.getvalue())
-    _atomic_write(out / STUDY_MD, markdown(result, title) + "\n")
+    atomic_write_text(out / STUDY_CSV, buf.getvalue())
+    atomic_write_text(out / STUDY_MD, markdown(result, title) + "\n")
 
 
 def _safe(x: Any) -> Any:

@@ -112,13 +112,8 @@ def _one_line(exc: BaseException) -> str:
 
 def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
          report: Callable[[dict[str, Any]], None]) -> None:
-    from adversarial.cli import (
-        _evaluate_and_report,
-        _new_run,
-        _open_run,
-        _set_threads,
-        _train_parser,
-    )
+    from adversarial import runs
+    from adversarial.cli import run_settings
     from adversarial.registry import register
     from adversarial.score import read_score
     from adversarial.training import CHECKPOINT
@@ -128,18 +123,18 @@ def _run(params: Mapping[str, Any], setup: TrialSetup, run_dir: Path,
         register(setup.plugin, setup.plugin_class)
     restarted = (run_dir / CHECKPOINT).is_file()
     if restarted:  # restarted by Tune after an interruption: continue
-        trainer, _ = _open_run(run_dir)
+        trainer, _ = runs.open_run(run_dir)
     else:
         argv = trial_argv(params, setup, run_dir)
-        trainer, _ = _new_run(_train_parser().parse_args(argv), argv)
-    _set_threads(trainer.config.threads)
+        trainer, _ = runs.new_run(run_settings(argv), ["advtrain", *argv])
+    runs.set_threads(trainer.config.threads)
     if trainer.iteration < trainer.config.iterations:  # a restarted, trained run is left as it is
         trainer.train(callbacks=[_ProgressReport(setup.eval_every, setup.progress_states, report)])
     score = read_score(run_dir) if restarted else None
     if score is None:  # else it was evaluated before an interruption: score.json comes last
-        _evaluate_and_report(trainer, run_dir)
+        runs.evaluate_and_report(trainer, run_dir)
         score = read_score(run_dir)
-        assert score is not None  # written by _evaluate_and_report
+        assert score is not None  # written by evaluate_and_report
     report({"iteration": trainer.iteration, "score": score.value, "tiebreak": score.tiebreak,
             "worst_environment": score.environment, "train_seconds": trainer.train_seconds,
             "wall_seconds": time.perf_counter() - start, "final": True})

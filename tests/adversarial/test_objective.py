@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from adversarial.objective import combined_robustness, objective, objective_per_sample
+from adversarial.objective import combine, objective, window_robustness
 from stl.spec import parse_spec
 
 SPEC = """
@@ -35,10 +35,10 @@ def test_objective_equals_naive_loop(h):
     gen = torch.Generator().manual_seed(0)
     signals = {"x": torch.randn(3, 12, generator=gen, dtype=torch.float64),
                "v": torch.randn(3, 12, generator=gen, dtype=torch.float64)}
-    per_sample = objective_per_sample(spec, signals, h, dt=0.05)
+    per_sample = objective(spec, signals, h, dt=0.05, per_sample=True)
     np.testing.assert_allclose(per_sample.numpy(), _naive(spec, signals, h, 0.05), rtol=1e-12)
     assert objective(spec, signals, h, dt=0.05).item() == pytest.approx(per_sample.mean().item())
-    assert combined_robustness(spec, signals, h, dt=0.05).shape == (3, 12 - h + 1)
+    assert combine(spec, window_robustness(spec, signals, h, dt=0.05)).shape == (3, 12 - h + 1)
 
 
 def test_smooth_semantics_is_differentiable():
