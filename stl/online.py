@@ -898,7 +898,10 @@ class _Until(_Node):
             if not bounds.of(i, final):
                 break
             lo, hi = bounds.lo, bounds.hi
-            g_lo, g_hi = (hi + 1, i) if past else (i, lo - 1)
+            if past:  # the guard on p: after the window (since) or before it (until)
+                g_lo, g_hi = hi + 1, i
+            else:
+                g_lo, g_hi = i, lo - 1
             if p.count <= (hi if hi >= g_hi else g_hi) or q.count <= hi:
                 break
             pbuf, pbase, qbuf, qbase = p.buf, p.base, q.buf, q.base

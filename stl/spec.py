@@ -311,15 +311,14 @@ class _SpecBuilder:
         name = str(tok)
         if name in self._claimed:
             other, line = self._claimed[name]
-            raise SpecError(
-                f"duplicate name '{name}': already used for a {other} on line {line}",
-                source=self.source,
-                line=tok.line,
-                column=tok.column,
-                text=self.text,
-            )
+            raise self._error(f"duplicate name '{name}': already used for a {other} on line {line}",
+                              tok.line, tok.column)
         self._claimed[name] = (kind, tok.line)
         return name
+
+    def _error(self, message: str, line: int, column: int) -> SpecError:
+        """A SpecError at ``line:column`` of this spec (the message shows the line)."""
+        return SpecError(message, source=self.source, line=line, column=column, text=self.text)
 
     def _build(self, tree: Tree, **kw: Any) -> Any:
         return _build(tree, self.env, text=self.text, source=self.source, **kw)
@@ -348,12 +347,6 @@ class _SpecBuilder:
             what = f"the weight of requirement '{name}'"
             weight = self._build(weight_tree, expect="constant", role=f"as {what}", what=what)
             if not (math.isfinite(weight) and weight > 0):
-                meta = weight_tree.meta
-                raise SpecError(
-                    f"{what} must be a finite number > 0, got {_num(weight)}",
-                    source=self.source,
-                    line=meta.line,
-                    column=meta.column,
-                    text=self.text,
-                )
+                raise self._error(f"{what} must be a finite number > 0, got {_num(weight)}",
+                                  weight_tree.meta.line, weight_tree.meta.column)
         self.requirements.append(Requirement(name, formula, weight))

@@ -239,49 +239,32 @@ RULES.rule(S.Historically)(_temporal(np.minimum, math.inf, past=True))
 RULES.rule(S.Once)(_temporal(np.maximum, -math.inf, past=True))
 
 
-@RULES.rule(S.Until)
-def _until(ctx: _Context, node: S.Until, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
-    """``min(min phi[i .. j0-1], U_inf[j0], max psi[j0 .. j1])`` for the window ``j0 .. j1``.
+@RULES.rule(S.Until, S.Since)
+def _until_since(ctx: _Context, node: S.Until | S.Since, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """Until: ``min(min phi[i .. j0-1], U_inf[j0], max psi[j0 .. j1])`` for the window
+    ``j0 .. j1``; since, its mirror: ``min(min phi[j1+1 .. i], S_inf[j1], max psi[j0 .. j1])``.
 
-    See ``docs/semantics.md`` for the proof; an empty window gives ``max psi = -inf``.
+    See ``docs/semantics.md`` for the proof; an empty window gives ``max psi = -inf``. The guard
+    on ``phi`` lies between ``i`` and the window, the unbounded operator is read at the window's
+    end nearest to ``i``.
     """
     phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
-    iv = node.interval
-    unbounded = W.until_unbounded(phi, psi)
-    offsets = ctx.offsets(iv, past=False)
+    iv, past = node.interval, isinstance(node, S.Since)
+    unbounded = (W.since_unbounded if past else W.until_unbounded)(phi, psi)
+    offsets = ctx.offsets(iv, past=past)
     if offsets is not None:
-        ka, kb = offsets
-        before = W.sliding_offsets(phi, 0, ka - 1, np.minimum, math.inf)
-        at_start = W.sliding_offsets(unbounded, ka, ka, np.minimum, -math.inf)
-        best = W.sliding_offsets(psi, ka, kb, np.maximum, -math.inf)
+        ka, kb = offsets  # the window is i + ka .. i + kb (until), i - kb .. i - ka (since)
+        (g0, g1), edge, (w0, w1) = ((1 - ka, 0), -ka, (-kb, -ka)) if past else ((0, ka - 1), ka, (ka, kb))
+        guard = W.sliding_offsets(phi, g0, g1, np.minimum, math.inf)
+        at_edge = W.sliding_offsets(unbounded, edge, edge, np.minimum, -math.inf)
+        best = W.sliding_offsets(psi, w0, w1, np.maximum, -math.inf)
     else:
-        lo, hi = W.window_bounds(ctx.time, iv.lo, iv.hi, past=False)
+        lo, hi = W.window_bounds(ctx.time, iv.lo, iv.hi, past=past)
         idx = np.arange(ctx.n)
-        before = W.sliding_min(phi, idx, lo - 1)
-        at_start = _take(unbounded, lo)
+        guard = W.sliding_min(phi, hi + 1, idx) if past else W.sliding_min(phi, idx, lo - 1)
+        at_edge = _take(unbounded, hi if past else lo)
         best = W.sliding_max(psi, lo, hi)
-    return np.minimum(np.minimum(before, at_start), best)
-
-
-@RULES.rule(S.Since)
-def _since(ctx: _Context, node: S.Since, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
-    """Mirror of :func:`_until`: ``min(min phi[j1+1 .. i], S_inf[j1], max psi[j0 .. j1])``."""
-    phi, psi = np.broadcast_arrays(ctx.signal(phi), ctx.signal(psi))
-    iv = node.interval
-    unbounded = W.since_unbounded(phi, psi)
-    offsets = ctx.offsets(iv, past=True)
-    if offsets is not None:
-        ka, kb = offsets
-        after = W.sliding_offsets(phi, -ka + 1, 0, np.minimum, math.inf)
-        at_end = W.sliding_offsets(unbounded, -ka, -ka, np.minimum, -math.inf)
-        best = W.sliding_offsets(psi, -kb, -ka, np.maximum, -math.inf)
-    else:
-        lo, hi = W.window_bounds(ctx.time, iv.lo, iv.hi, past=True)
-        idx = np.arange(ctx.n)
-        after = W.sliding_min(phi, hi + 1, idx)
-        at_end = _take(unbounded, hi)
-        best = W.sliding_max(psi, lo, hi)
-    return np.minimum(np.minimum(after, at_end), best)
+    return np.minimum(np.minimum(guard, at_edge), best)
 
 
 def _take(x: np.ndarray, idx: np.ndarray) -> np.ndarray:

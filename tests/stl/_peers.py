@@ -120,6 +120,13 @@ def _samples(bound: float, dt: float) -> int:
 
 
 _RTAMT_CMP = {"<": "<", "<=": "<=", ">": ">", ">=": ">=", "==": "==", "!=": "!=="}
+# The connectives, {0} and {1} the operands. rtamt's iff is -|a - b| and its xor |a - b| (not
+# sign-correct robustness): both are spelt out.
+_RTAMT_BOOL = {
+    S.Not: "not({0})", S.And: "({0}) and ({1})", S.Or: "({0}) or ({1})",
+    S.Implies: "({0}) implies ({1})", S.Iff: "(({0}) implies ({1})) and (({1}) implies ({0}))",
+    S.Xor: "(({0}) and not({1})) or (not({0}) and ({1}))",
+}
 
 
 def to_rtamt(phi: S.Formula, *, dt: float = 1.0) -> str:
@@ -161,21 +168,8 @@ def to_rtamt(phi: S.Formula, *, dt: float = 1.0) -> str:
     def go(f: S.Formula) -> str:
         if isinstance(f, S.Compare):
             return f"{_rtamt_expr(f.left)} {_RTAMT_CMP[f.op]} {_rtamt_expr(f.right)}"
-        if isinstance(f, S.Not):
-            return f"not({go(f.arg)})"
-        if isinstance(f, S.And):
-            return f"({go(f.left)}) and ({go(f.right)})"
-        if isinstance(f, S.Or):
-            return f"({go(f.left)}) or ({go(f.right)})"
-        if isinstance(f, S.Implies):
-            return f"({go(f.left)}) implies ({go(f.right)})"
-        if isinstance(f, S.Iff):
-            a, b = go(f.left), go(f.right)
-            return f"(({a}) implies ({b})) and (({b}) implies ({a}))"
-        if isinstance(f, S.Xor):
-            # rtamt's xor is |a - b| (not sign-correct): spell ours out.
-            a, b = go(f.left), go(f.right)
-            return f"(({a}) and not({b})) or (not({a}) and ({b}))"
+        if type(f) in _RTAMT_BOOL:
+            return _RTAMT_BOOL[type(f)].format(*map(go, f.children()))
         if isinstance(f, (S.Prev, S.Next, S.Rise, S.Fall)):
             return f"{type(f).__name__.lower()}({go(f.arg)})"
         if isinstance(f, S.Always):
@@ -280,6 +274,13 @@ def rtamt_robustness(
 # ---------------------------------------------------------------------------------------------
 
 
+# stlrom's connectives ({0}, {1}: the operands); it has no xor, and iff is spelt out.
+_STLROM_BOOL = {
+    S.Not: "(not {0})", S.And: "({0} and {1})", S.Or: "({0} or {1})", S.Implies: "({0} => {1})",
+    S.Iff: "(({0} => {1}) and ({1} => {0}))",
+}
+
+
 def _stlrom_expr(e: S.Expr) -> str:
     if isinstance(e, S.Var):
         return f"{e.name}[t]"
@@ -331,17 +332,8 @@ def to_stlrom(phi: S.Formula, *, span: float) -> str:
                 return f"({lt} > {rt})"
             glue = "and" if f.op == "==" else "or"
             return f"(({lt} < {rt}) {glue} ({lt} > {rt}))"
-        if isinstance(f, S.Not):
-            return f"(not {go(f.arg)})"
-        if isinstance(f, S.And):
-            return f"({go(f.left)} and {go(f.right)})"
-        if isinstance(f, S.Or):
-            return f"({go(f.left)} or {go(f.right)})"
-        if isinstance(f, S.Implies):
-            return f"({go(f.left)} => {go(f.right)})"
-        if isinstance(f, S.Iff):
-            a, b = go(f.left), go(f.right)
-            return f"(({a} => {b}) and ({b} => {a}))"
+        if type(f) in _STLROM_BOOL:
+            return _STLROM_BOOL[type(f)].format(*map(go, f.children()))
         if isinstance(f, S.Always):
             return f"alw_{iv(f.interval)} ({go(f.arg)})"
         if isinstance(f, S.Eventually):
