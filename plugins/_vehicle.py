@@ -37,6 +37,7 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -44,8 +45,8 @@ import torch
 from ._powertrain import Powertrain
 
 __all__ = [
-    "CarModel", "ElectricCar", "follower_can_keep_gap", "lag_follower_gap_range", "leaky_clamp",
-    "run_accelerations", "run_open_loop",
+    "CarModel", "ElectricCar", "clamp_leak_field", "follower_can_keep_gap", "lag_certificate",
+    "lag_follower_gap_range", "leaky_clamp", "run_accelerations", "run_open_loop",
 ]
 
 
@@ -77,6 +78,20 @@ def leaky_clamp(x: torch.Tensor, low: float | torch.Tensor, high: float | torch.
     inside = (x >= low) & (x <= high)
     # Inside (bounds included): x itself. Outside: the clamped value, with gradient leak * dx.
     return torch.where(inside, x, hard + leak * (x - x.detach()))
+
+
+def clamp_leak_field() -> Any:
+    """The ``clamp_leak`` field of a car plugin's ``Params`` (default 1), the ``leak`` of
+    :func:`leaky_clamp`.
+
+    Example:
+        >>> from dataclasses import make_dataclass
+        >>> make_dataclass("P", [("clamp_leak", float, clamp_leak_field())])().clamp_leak
+        1.0
+    """
+    return field(default=1.0, metadata={
+        "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
+               "see stl_adversarial_plugins._vehicle.leaky_clamp)"})
 
 
 @dataclass(frozen=True)
@@ -406,6 +421,45 @@ def lag_follower_gap_range(
         np.minimum(lo_gap, gap, out=lo_gap)
         np.maximum(hi_gap, gap, out=hi_gap)
     return lo_gap, hi_gap
+
+
+def lag_certificate(
+    state: np.ndarray,
+    full_throttle: tuple[np.ndarray, np.ndarray],
+    full_brake: tuple[np.ndarray, np.ndarray],
+    strategies: tuple[np.ndarray, np.ndarray, np.ndarray],
+    car: CarModel | ElectricCar,
+    dt: float,
+    band: tuple[float, float],
+    tol: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The two-car platoons' VIABLE test: some lag-matching strategy keeps the gap in ``band``.
+
+    Whatever the leader does, the follower's gap lies between its gap behind the full-braking
+    leader and its gap behind the full-throttle one (the monotonicity lemma of docs/platoon.md),
+    so a strategy whose smallest gap behind the first exceeds ``band[0] + tol`` and whose largest
+    gap behind the second stays below ``band[1] - tol`` keeps the gap for every leader.
+
+    Args:
+        state: initial states ``[N, >= 4]`` starting ``(x_l, v_l, x_f, v_f)``.
+        full_throttle, full_brake: the leader's ``(x, v)``, each ``[N, K + 1]``, under each.
+        strategies: ``(command, prefix_steps, offset)``, each ``[M]`` (see
+            :func:`lag_follower_gap_range`).
+        car, dt: the follower's car and the step.
+        band: the gap's bounds ``(low, high)``.
+        tol: the certificate's slack (absorbs round-off).
+
+    Returns:
+        ``(viable [N], choice [N])``: whether some strategy is safe, and the first safe one
+        (0 where none is).
+    """
+    gap0 = state[:, 0] - state[:, 2]
+    ok_now = (gap0 > band[0]) & (gap0 < band[1])
+    lo, _ = lag_follower_gap_range(*full_brake, state[:, 2], state[:, 3], *strategies, car, dt)
+    _, hi = lag_follower_gap_range(*full_throttle, state[:, 2], state[:, 3], *strategies, car, dt)
+    safe = (lo > band[0] + tol) & (hi < band[1] - tol) & ok_now[:, None]
+    viable = safe.any(axis=1)
+    return viable, np.where(viable, safe.argmax(axis=1), 0)
 
 
 def follower_can_keep_gap(

@@ -55,8 +55,9 @@ from adversarial.system import ActionSpace, Controller, Environment, Signal, Sys
 from . import spec_file
 from ._vehicle import (
     CarModel,
+    clamp_leak_field,
     follower_can_keep_gap,
-    lag_follower_gap_range,
+    lag_certificate,
     run_accelerations,
 )
 
@@ -92,9 +93,7 @@ class PlatoonParams:
     nu: float = field(default=0.01, metadata={"doc": "rolling-friction coefficient", "unit": "1"})
     g: float = field(default=9.81, metadata={"doc": "gravity", "unit": "m/s^2"})
     v_max: float = field(default=37.0, metadata={"doc": "top speed of both cars", "unit": "m/s"})
-    clamp_leak: float = field(default=1.0, metadata={
-        "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
-               "see stl_adversarial_plugins._vehicle.leaky_clamp)"})
+    clamp_leak: float = clamp_leak_field()
 
     def __post_init__(self) -> None:
         checks = (("nu", 0 <= self.nu < 1, "in [0, 1)"), ("g", 0 < self.g < 1e3, "in (0, 1000)"),
@@ -313,7 +312,6 @@ class Platoon(GapFollowing, System):
         s = initial.detach().to("cpu", torch.float64).numpy().reshape(-1, 4)
         car, dt = self.car, self.dt
         codes = np.full(s.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
-        ok_now = (s[:, 0] - s[:, 2] > GAP_MIN) & (s[:, 0] - s[:, 2] < GAP_MAX)
         # Viable: some open-loop prefix, then lag matching, is safe against both extreme leaders.
         x_ft, v_ft = run_accelerations(s[:, 0], s[:, 1], np.full(steps, car.a_max), car, dt)
         x_fb, v_fb = run_accelerations(s[:, 0], s[:, 1], np.full(steps, car.a_min), car, dt)
@@ -322,11 +320,8 @@ class Platoon(GapFollowing, System):
                                        for n in _PREFIX_STEPS)
         grid = [(a, n, f * (beta if f < 0 else alpha)) for f in _OFFSET_FRACTIONS for a, n in prefixes]
         accel, prefix, offset = (np.asarray(c) for c in zip(*grid))
-        lo_fb, _ = lag_follower_gap_range(x_fb, v_fb, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
-        _, hi_ft = lag_follower_gap_range(x_ft, v_ft, s[:, 2], s[:, 3], accel, prefix, offset, car, dt)
-        safe = (lo_fb > GAP_MIN + _CERT_TOL) & (hi_ft < GAP_MAX - _CERT_TOL) & ok_now[:, None]
-        viable = safe.any(axis=1)
-        choice = np.where(viable, safe.argmax(axis=1), 0)
+        viable, choice = lag_certificate(s, (x_ft, v_ft), (x_fb, v_fb), (accel, prefix, offset), car,
+                                         dt, (GAP_MIN, GAP_MAX), _CERT_TOL)
         codes[viable] = Verdict.VIABLE
         if lost:
             codes[self._lost(s, steps, ~viable)] = Verdict.LOST

@@ -55,7 +55,7 @@ from adversarial.plotting import Panel, plot_runs, spec_thresholds
 from adversarial.system import ActionSpace, Controller, Environment, Signal, System, Verdict
 
 from . import spec_file
-from ._vehicle import ElectricCar, lag_follower_gap_range, run_open_loop
+from ._vehicle import ElectricCar, clamp_leak_field, lag_certificate, run_open_loop
 from .platoon import GAP_MAX, GAP_MIN, GapFollowing, Platoon
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -94,9 +94,7 @@ class PlatoonEnergyParams:
     gear: float = field(default=10.0, metadata={"doc": "gear ratio r_g (motor / wheel speed)", "unit": "1"})
     wheel: float = field(default=0.3, metadata={"doc": "effective wheel radius R_e", "unit": "m"})
     brake_max: float = field(default=2000.0, metadata={"doc": "largest friction-brake torque", "unit": "Nm"})
-    clamp_leak: float = field(default=1.0, metadata={
-        "doc": "gradient factor of the clamps outside their bounds (1: straight-through, 0: hard; "
-               "see stl_adversarial_plugins._vehicle.leaky_clamp)"})
+    clamp_leak: float = clamp_leak_field()
 
     def __post_init__(self) -> None:
         for key in ("mass", "gear", "wheel", "brake_max", "g"):
@@ -269,16 +267,12 @@ class PlatoonEnergy(GapFollowing, System):
         car, dt = self.car, self.dt
         codes = np.full(s.shape[0], Verdict.UNDETERMINED, dtype=np.int64)
         gap0 = s[:, 0] - s[:, 2]
-        ok_now = (gap0 > GAP_MIN) & (gap0 < GAP_MAX)
         x_ft, v_ft = run_open_loop(s[:, 0], s[:, 1], np.ones(steps), car, dt)
         x_fb, v_fb = run_open_loop(s[:, 0], s[:, 1], -np.ones(steps), car, dt)
         pedal, prefix = (np.asarray(c) for c in zip(*_PREFIX))
         offset = np.zeros(len(_PREFIX))  # lag matching without offset: the lemma needs it here
-        lo_fb, _ = lag_follower_gap_range(x_fb, v_fb, s[:, 2], s[:, 3], pedal, prefix, offset, car, dt)
-        _, hi_ft = lag_follower_gap_range(x_ft, v_ft, s[:, 2], s[:, 3], pedal, prefix, offset, car, dt)
-        safe = (lo_fb > GAP_MIN + _CERT_TOL) & (hi_ft < GAP_MAX - _CERT_TOL) & ok_now[:, None]
-        viable = safe.any(axis=1)
-        choice = np.where(viable, safe.argmax(axis=1), 0)
+        viable, choice = lag_certificate(s, (x_ft, v_ft), (x_fb, v_fb), (pedal, prefix, offset), car,
+                                         dt, (GAP_MIN, GAP_MAX), _CERT_TOL)
         codes[viable] = Verdict.VIABLE
         # LOST: monotone tests (no follower is ahead of the full-throttle one, nor behind the
         # full-braking one, at any sample).
