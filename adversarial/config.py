@@ -82,12 +82,17 @@ class TrainConfig:
             from diverse behaviours across the action box (0: all start near the centre).
         attacker_restarts: number of evenly spaced moments at which the weakest attacker (the
             highest mean J) is re-initialised, optimiser state included.
-        scripted_mix: fraction of each defender batch rolled out against scripted environments.
+        scripted_mix: fraction of each defender batch rolled out against scripted environments
+            (those of ``scripted_mix_envs``) instead of the attackers.
         scripted_envs: names of the scripted environments to mix in (empty: all of them).
-        scripted_worst: the defender's whole batch is also rolled out against every one of
+        scripted_mix_envs: names of the environments of the ``scripted_mix`` rows (empty: those
+            of ``scripted_envs``); with ``scripted_worst``, the calm environments whose rollouts
+            join the worst case in the defender's batch.
+        scripted_worst: the defender's batch (all but the ``scripted_mix`` rows) is also rolled
+            out against every one of
             ``scripted_envs``, and its objective per initial state is the minimum of J over the
             attacker members and those environments (a worst case over known threats, so the
-            defender cannot overfit the co-trained attacker). Excludes ``scripted_mix``.
+            defender cannot overfit the co-trained attacker).
 
     Evaluation:
         eval_attacker_steps: before evaluation, a copy of the trained attacker is trained for
@@ -135,6 +140,7 @@ class TrainConfig:
     attacker_restarts: int = 0
     scripted_mix: float = 0.0
     scripted_envs: tuple[str, ...] = field(default_factory=tuple)
+    scripted_mix_envs: tuple[str, ...] = field(default_factory=tuple)
     scripted_worst: bool = False
     eval_attacker_steps: int = 0
     seed: int = 0
@@ -215,8 +221,6 @@ def _validate(cfg: TrainConfig) -> None:
     need(0 <= cfg.attacker_bias_spread <= _BIAS_SPREAD_MAX, "attacker_bias_spread",
          f"a number in [0, {_BIAS_SPREAD_MAX:g}] (raw units before the tanh squash)")
     need(0 <= cfg.scripted_mix < 1, "scripted_mix", "a fraction in [0, 1)")
-    need(not (cfg.scripted_worst and cfg.scripted_mix), "scripted_worst",
-         "False when scripted_mix is set (choose one way of using scripted environments)")
     for key in ("seed", "test_seed"):
         need(0 <= getattr(cfg, key) <= _SEED_MAX, key, f"an integer in [0, {_SEED_MAX}]")
     need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")

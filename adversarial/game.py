@@ -174,6 +174,7 @@ class Game:
         target: str = "worst",
         scripted_worst: bool = False,
         scripted_mix: float = 0.0,
+        mixed: Mapping[str, Environment] | None = None,
         **kw: Any,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The J ``[N]`` the defender maximises, and satisfied flags ``[N]``.
@@ -182,36 +183,46 @@ class Game:
             initial: the batch ``[B, S]``.
             controller: the defender (as a controller).
             population: the attackers.
-            scripted: scripted environments (used by ``scripted_worst`` and ``scripted_mix``).
+            scripted: scripted environments (used by ``scripted_worst``, and by ``scripted_mix``
+                unless ``mixed`` is given).
             H: rollout length.
             target: per state, the ``"worst"`` member's J or the mean over members (``"all"``).
             scripted_worst: every state also meets every scripted environment, in the same
                 rollout; its J is the worst (or mean, per ``target``) over members and scripted
-                environments, and it counts as satisfied only if satisfied against all of them
-                (``N = B``).
-            scripted_mix: otherwise, this share of the batch (the first rows, at most ``B - 1``)
-                is split evenly between the scripted environments instead of the attackers.
+                environments, and it counts as satisfied only if satisfied against all of them.
+            scripted_mix: this share of the batch (the first rows, at most ``B - 1``) is split
+                evenly between the ``mixed`` environments instead (each row's J its own); the
+                other rows meet the attackers (and, with ``scripted_worst``, ``scripted``).
+            mixed: the environments of the ``scripted_mix`` rows (``None``: ``scripted``).
             **kw: as :meth:`play`.
+
+        With ``scripted_worst`` and ``scripted_mix`` together, the objective is the batch mean of
+        a worst case over the threats and of plain rollouts behind the ``mixed`` environments
+        (calm ones, say), so that what a controller does when it is not threatened counts too.
         """
-        K, B = population.members, initial.shape[0]
+        K = population.members
+        mixed = scripted if mixed is None else mixed
+        n_mixed = min(initial.shape[0] - 1, round(scripted_mix * initial.shape[0])) if mixed else 0
+        rest = initial[n_mixed:]
+        chunks = torch.tensor_split(initial[:n_mixed], len(mixed)) if n_mixed else ()
+        mix_parts = [(env, chunk.shape[0]) for env, chunk in zip(mixed.values(), chunks) if chunk.shape[0]]
         if scripted_worst:
-            # One rollout plays every state against every member and every scripted environment.
-            parts = [(AttackerEnvironment(population), K * B)] + [(env, B) for env in scripted.values()]
-            J, ok = self.play(repeat_members(initial, K + len(scripted)), controller,
-                              StackedEnvironment(parts), H, **kw)
-            J, ok = per_member(J, K + len(scripted)), per_member(ok, K + len(scripted))
-            J = J.amin(dim=0) if target == "worst" else J.mean(dim=0)
-            return J, ok.all(dim=0)
-        n_scripted = min(B - 1, round(scripted_mix * B)) if scripted else 0
-        J, ok = self.against_population(initial[n_scripted:], controller, population, H, **kw)
+            # One rollout plays every state against every member and every scripted environment,
+            # and the mixed rows against their own environments.
+            m, n = K + len(scripted), rest.shape[0]
+            parts = [(AttackerEnvironment(population), K * n)] + [(env, n) for env in scripted.values()]
+            J, ok = self.play(torch.cat([repeat_members(rest, m), initial[:n_mixed]]), controller,
+                              StackedEnvironment(parts + mix_parts), H, **kw)
+            worst, worst_ok = per_member(J[:m * n], m), per_member(ok[:m * n], m)
+            worst = worst.amin(dim=0) if target == "worst" else worst.mean(dim=0)
+            return torch.cat([worst, J[m * n:]]), torch.cat([worst_ok.all(dim=0), ok[m * n:]])
+        J, ok = self.against_population(rest, controller, population, H, **kw)
         J = J.amin(dim=0) if target == "worst" else J.mean(dim=0)
         parts, oks = [J], [ok.reshape(-1)]
-        chunks = torch.tensor_split(initial[:n_scripted], len(scripted)) if n_scripted else ()
-        for env, chunk in zip(scripted.values(), chunks):
-            if chunk.shape[0]:
-                J_env, ok_env = self.play(chunk, controller, env, H, **kw)
-                parts.append(J_env)
-                oks.append(ok_env)
+        for (env, _), chunk in zip(mix_parts, (c for c in chunks if c.shape[0])):
+            J_env, ok_env = self.play(chunk, controller, env, H, **kw)
+            parts.append(J_env)
+            oks.append(ok_env)
         return torch.cat(parts), torch.cat(oks)
 
 

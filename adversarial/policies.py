@@ -96,11 +96,12 @@ def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:
 
 def _squash(system: System, player: str, raw: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
     """``raw`` squashed into the player's box in ``state`` (the declared box without a state)."""
+    space = system.action_space(player)
     if state is None:
-        low, high = system.action_space(player).bounds(raw)
+        low, high = space.bounds(raw)
     else:
         low, high = system.action_bounds(state, player)
-    return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype))
+    return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype), space.rest_point(raw))
 
 
 class Defender(nn.Module):

@@ -65,19 +65,40 @@ class Signal:
     description: str = ""
 
 
-def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
+                rest: torch.Tensor | None = None) -> torch.Tensor:
     """Map unbounded ``raw [B, dim]`` into ``[low, high]``: ``mid + half * tanh(raw)``.
 
     ``low`` and ``high`` broadcast against ``raw`` (``[dim]`` for a fixed box, ``[B, dim]`` for a
     state-dependent one, see :meth:`System.action_bounds`). The one squash of the project: the
     networks of :mod:`adversarial.policies` and :meth:`ActionSpace.squash` both use it.
 
+    With ``rest`` (broadcast likewise, clamped into the box) a zero ``raw`` maps to ``rest``
+    instead of the centre, and each sign of ``raw`` has its own half-width:
+    ``rest + (high - rest) tanh(raw)`` for ``raw >= 0``, ``rest + (rest - low) tanh(raw)`` below.
+    A ``rest`` on an edge (a brake whose untrained output is "off") makes one side constant,
+    ``low`` (or ``high``) exactly; that side passes back the other side's gradient
+    (straight-through), so a network whose output sits in it still learns to leave it.
+
     Example:
         >>> squash_into(torch.tensor([[0.0, 50.0]]), torch.tensor([-1.0, 0.0]), torch.tensor([3.0, 2.0]))
         tensor([[1., 2.]])
+        >>> raw = torch.tensor([[-1.0, 0.0, 1.0]], requires_grad=True)
+        >>> u = squash_into(raw, torch.zeros(3), torch.full((3,), 2000.0), rest=torch.zeros(3))
+        >>> u.sum().backward()  # the side below rest is constant, its gradient the other side's
+        >>> [round(x, 1) for x in u[0].tolist()], [round(g, 1) for g in raw.grad[0].tolist()]
+        ([0.0, 0.0, 1523.2], [839.9, 2000.0, 839.9])
     """
-    mid, half = (high + low) / 2, (high - low) / 2
-    return mid + half * torch.tanh(raw)
+    if rest is None:
+        mid, half = (high + low) / 2, (high - low) / 2
+        return mid + half * torch.tanh(raw)
+    rest = torch.minimum(torch.maximum(rest, low), high)
+    t = torch.tanh(raw)
+    up, down = high - rest, rest - low
+    width = torch.where(t >= 0, up, down)
+    # Where the side's width is zero, the gradient is the other side's (straight-through).
+    slope = torch.where(width > 0, width, torch.where(t >= 0, down, up))
+    return rest + width * t.detach() + slope * (t - t.detach())
 
 
 def clip_into(u: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
@@ -98,22 +119,35 @@ def _box(low: tuple[float, ...], high: tuple[float, ...], dtype: torch.dtype, de
 class ActionSpace:
     """A box of actions; networks' raw outputs are squashed into it (see :meth:`squash`).
 
+    ``rest`` (optional, one value per component inside the box) is the action of a zero raw
+    output, the networks' untrained behaviour; by default the box's centre. A brake whose
+    untrained value should be "off" declares ``rest`` at its lower edge (see :func:`squash_into`).
+
     Example:
         >>> space = ActionSpace(("a",), low=(-5.0,), high=(5.0,), units=("m/s^2",))
         >>> space.squash(torch.tensor([[0.0], [100.0]])).tolist()
         [[0.0], [5.0]]
+        >>> brake = ActionSpace(("T_b",), (0.0,), (2000.0,), ("Nm",), rest=(0.0,))
+        >>> [round(x, 1) for x in brake.squash(torch.tensor([[-1.0], [0.0], [1.0]]))[:, 0].tolist()]
+        [0.0, 0.0, 1523.2]
     """
 
     names: tuple[str, ...]
     low: tuple[float, ...]
     high: tuple[float, ...]
     units: tuple[str, ...] = ()
+    rest: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not (len(self.names) == len(self.low) == len(self.high)):
             raise ValueError("ActionSpace: names, low and high must have the same length")
         if any(lo >= hi for lo, hi in zip(self.low, self.high)):
             raise ValueError(f"ActionSpace: every low must be < high, got {self.low} / {self.high}")
+        if self.rest is not None and (
+                len(self.rest) != len(self.names)
+                or not all(lo <= r <= hi for lo, r, hi in zip(self.low, self.rest, self.high))):
+            raise ValueError(f"ActionSpace: rest must have one value per component inside the box, "
+                             f"got {self.rest} for {self.low} / {self.high}")
 
     @property
     def dim(self) -> int:
@@ -124,14 +158,20 @@ class ActionSpace:
         read-only)."""
         return _box(tuple(self.low), tuple(self.high), like.dtype, like.device)
 
+    def rest_point(self, like: torch.Tensor) -> torch.Tensor | None:
+        """:attr:`rest` as a ``[dim]`` tensor with ``like``'s dtype and device (``None``: the
+        centre of whatever box the squash uses)."""
+        return None if self.rest is None else _box(tuple(self.rest), tuple(self.rest), like.dtype, like.device)[0]
+
     def squash(self, raw: torch.Tensor) -> torch.Tensor:
-        """Map unbounded ``raw [B, dim]`` into the box: ``mid + half * tanh(raw)``.
+        """Map unbounded ``raw [B, dim]`` into the box: ``mid + half * tanh(raw)`` (or around
+        :attr:`rest`, see :func:`squash_into`).
 
         A network's output of order one reaches the whole box (an output of +-2 is already 96%
         of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
         slope in physical units would ask it to grow its weights tenfold first.
         """
-        return squash_into(raw, *self.bounds(raw))
+        return squash_into(raw, *self.bounds(raw), self.rest_point(raw))
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:
         """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""

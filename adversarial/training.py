@@ -12,7 +12,8 @@ With a population of ``K`` attackers every initial state is rolled out once per 
 batched rollout of ``K * B`` states); each member minimises its own J, and the defender maximises
 the per-state minimum over members (``defender_target = "worst"``) or the mean (``"all"``).
 ``scripted_mix`` replaces a share of the defender's batch by rollouts against the plugin's scripted
-environments. ``attacker_restarts`` re-initialises the weakest member at evenly spaced iterations.
+environments (``scripted_mix_envs``; with ``scripted_worst`` the other rows meet the worst case over
+the attackers and ``scripted_envs``). ``attacker_restarts`` re-initialises the weakest member at evenly spaced iterations.
 
 The phases are :func:`adversarial.game.attacker_phase` and :meth:`adversarial.game.Game.defender_objective`
 (the same game the attacker's adaptation before evaluation plays). :meth:`Trainer.train` is one
@@ -173,7 +174,8 @@ class Trainer:
         run_dir: where ``checkpoint.pt`` and ``metrics.jsonl`` go (``None``: keep nothing on disk).
 
     Raises:
-        ConfigError: ``scripted_envs`` names an environment the plugin does not have.
+        ConfigError: ``scripted_envs`` or ``scripted_mix_envs`` names an environment the plugin
+            does not have.
     """
 
     def __init__(
@@ -200,6 +202,7 @@ class Trainer:
         self.opt_defender = torch.optim.Adam(self.defender.parameters(), lr=config.lr_defender)
         self.opt_attacker = torch.optim.Adam(self.attacker.parameters(), lr=config.lr_attacker)
         self.scripted = self._select_scripted()
+        self.mixed = self._select_scripted("scripted_mix_envs")
         self.game = Game(system, spec, config.h, config.semantics)
         self.iteration = 0
         self.train_seconds = 0.0
@@ -209,18 +212,19 @@ class Trainer:
 
     # --- setup ---------------------------------------------------------------------------
 
-    def _select_scripted(self) -> dict[str, Environment]:
+    def _select_scripted(self, key: str = "scripted_envs") -> dict[str, Environment]:
         from adversarial.config import _did_you_mean
         from adversarial.errors import ConfigError
 
-        if self.config.scripted_mix == 0 and not self.config.scripted_worst:
+        cfg = self.config
+        if not (cfg.scripted_worst if key == "scripted_envs" else cfg.scripted_mix):
             return {}
         envs = self.system.scripted_environments()
-        names = self.config.scripted_envs or tuple(envs)
+        names = getattr(cfg, key) or cfg.scripted_envs or tuple(envs)
         for name in names:
             if name not in envs:
                 raise ConfigError(
-                    f"scripted_envs: {self.system.name} has no scripted environment {name!r}"
+                    f"{key}: {self.system.name} has no scripted environment {name!r}"
                     f"{_did_you_mean(name, envs)} (available: {', '.join(envs)})"
                 )
         return {name: envs[name] for name in names}
@@ -256,8 +260,8 @@ class Trainer:
         return self.game.defender_objective(
             initial, DefenderController(self.defender), self.attacker, self.scripted, H,
             target=cfg.defender_target, scripted_worst=cfg.scripted_worst,
-            scripted_mix=cfg.scripted_mix, generator=self.noise_gen, temperature=temperature,
-            where=where)
+            scripted_mix=cfg.scripted_mix, mixed=self.mixed, generator=self.noise_gen,
+            temperature=temperature, where=where)
 
     def _iteration(self, it: int) -> dict[str, Any]:
         cfg = self.config

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from adversarial.policies import AttackerPopulation, Defender, PopulationMLP
+from adversarial.system import ActionSpace, squash_into
 
 
 def test_squash_keeps_actions_in_the_box(toy):
@@ -15,6 +16,33 @@ def test_squash_keeps_actions_in_the_box(toy):
         u = defender(torch.randn(256, 2) * 100)
     assert u.min() >= -1.0 and u.max() <= 1.0
     assert (u.abs() > 0.99).any()  # saturation reaches the bounds
+
+
+def test_squash_around_a_rest_point():
+    low, high = torch.tensor([-1.0, 0.0, 0.0]), torch.tensor([3.0, 2000.0, 10.0])
+    rest = torch.tensor([0.0, 0.0, 10.0])  # inside, on the lower edge, on the upper edge
+    raw = torch.linspace(-6, 6, 241).unsqueeze(1).expand(-1, 3).clone().requires_grad_()
+    u = squash_into(raw, low, high, rest)
+    assert (u >= low).all() and (u <= high).all()
+    torch.testing.assert_close(u[120], rest)  # raw 0 -> rest
+    assert (u[:, 1][:120] == 0).all() and (u[:, 2][121:] == 10).all()  # the edge's side is exact
+    torch.testing.assert_close(u[-1], torch.tensor([3.0, 2000.0, 10.0]), atol=0, rtol=1e-4)
+    torch.testing.assert_close(u[0], torch.tensor([-1.0, 0.0, 0.0]), atol=1e-3, rtol=0)
+    u.sum().backward()
+    assert (raw.grad > 0).all()  # monotone, and the constant side still passes a gradient back
+    expected = torch.tensor([1.0, 2000.0, 10.0]) / torch.cosh(torch.tensor(1.0)) ** 2
+    torch.testing.assert_close(raw.grad[100], expected)  # raw = -1: each side's own width
+    # Without rest: the centre, as before.
+    torch.testing.assert_close(squash_into(torch.zeros(1, 3), low, high)[0], (low + high) / 2)
+
+
+def test_action_space_rest_is_checked():
+    import pytest
+
+    assert ActionSpace(("b",), (0.0,), (1.0,), rest=(0.0,)).squash(torch.zeros(2, 1)).eq(0).all()
+    for rest in ((2.0,), (0.0, 0.0)):
+        with pytest.raises(ValueError, match="rest"):
+            ActionSpace(("b",), (0.0,), (1.0,), rest=rest)
 
 
 def test_population_members_act_on_their_own_block(toy):

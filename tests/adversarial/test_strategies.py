@@ -57,9 +57,27 @@ def test_scripted_worst_objective_is_the_minimum_over_opponents(toy, toy_spec, f
         assert (J <= Js + 1e-6).all()
 
 
-def test_scripted_worst_excludes_scripted_mix(fast_config):
-    with pytest.raises(ConfigError, match="scripted_worst"):
-        fast_config("scripted_worst=true", "scripted_mix=0.5")
+def test_scripted_mix_rows_join_the_worst_case(toy, toy_spec, fast_config):
+    # The first quarter of the batch plays the mix environment alone (its own J), the rest the
+    # worst case over the attacker and the scripted_envs.
+    cfg = fast_config("scripted_worst=true", "scripted_envs=push", "scripted_mix=0.25",
+                      "scripted_mix_envs=zero")
+    trainer = Trainer(toy, toy_spec, cfg)
+    assert list(trainer.scripted) == ["push"] and list(trainer.mixed) == ["zero"]
+    initial = toy.sample_initial(8, torch.Generator().manual_seed(3))
+    controller = DefenderController(trainer.defender)
+    J, ok = trainer.defender_objective(initial, cfg.H, None)
+    assert J.shape == ok.shape == (8,)
+    zero, _ = trainer.game.play(initial[:2], controller, trainer.mixed["zero"], cfg.H)
+    torch.testing.assert_close(J[6:], zero)
+    push, _ = trainer.game.play(initial[2:], controller, trainer.scripted["push"], cfg.H)
+    assert (J[:6] <= push + 1e-6).all()
+    trainer.train()  # and it trains
+
+
+def test_scripted_mix_envs_are_checked(toy, toy_spec, fast_config):
+    with pytest.raises(ConfigError, match="scripted_mix_envs.*'zeor'"):
+        Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", "scripted_mix_envs=zeor"))
 
 
 def test_adapting_the_attacker_lowers_J_against_a_frozen_controller(toy, toy_spec, fast_config):
