@@ -154,7 +154,10 @@ class PlatoonEnergy(System):
         Signal("p", "W", "follower electric power (last step; < 0: regeneration)"),
         Signal("e", "J", "follower electric energy consumed since the start, net of regeneration"),
     )
-    defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
+    # rest: the untrained defender coasts, brake off (the squash's zero); leak: an off brake
+    # learns to engage only where regeneration is not enough (docs/platoon-energy.md).
+    defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
+                                  rest=(0.0, 0.0))
     attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
     defender_obs = ("v_l", "v_f", "d")
     attacker_obs = ("v_l", "v_f", "d")
@@ -165,13 +168,16 @@ class PlatoonEnergy(System):
     # The networks see (v_l, v_f, d) and command torques whatever the constants.
     evaluation_params = ("mass", "rho", "drag", "area", "rolling", "g", "brake_max")
     # The platoon's recipe (docs/platoon.md): horizon curriculum 40 -> 100 steps, the defender
-    # trained against the worst of the attacker population and the worst-case scripted leaders.
+    # trained against the worst of the attacker population and the worst-case scripted leaders;
+    # a quarter of its batch drives behind the calm leaders instead, where the energy is its
+    # own choice (docs/platoon-energy.md, "Default hyperparameters").
     default_hparams = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10,
         "iterations": 120, "attacker_steps": 1, "defender_steps": 2, "batch_size": 256,
         "attacker_hidden": (10,), "defender_hidden": (32, 32), "noise_dim": 2,
         "lr_attacker": 5e-3, "lr_defender": 5e-3, "grad_clip": None, "H_test": 200,
         "scripted_worst": True, "scripted_envs": ("full_throttle", "full_brake", "bang_bang"),
+        "scripted_mix": 0.25, "scripted_mix_envs": ("constant", "pulse", "random", "stop_and_go"),
         "attackers": 4, "attacker_bias_spread": 2.0, "eval_attacker_steps": 50,
     }
 

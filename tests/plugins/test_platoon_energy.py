@@ -206,6 +206,34 @@ def test_conforms_to_the_protocol(system: PlatoonEnergy) -> None:
     check_system(system)
 
 
+def test_untrained_defender_coasts_with_the_brake_off(system: PlatoonEnergy) -> None:
+    # The defender's squash is centred on (0 Nm, 0 Nm), inside the state's box; the attacker's
+    # stays the box's centre (its population spreads from there).
+    from adversarial.policies import AttackerPopulation, Defender
+
+    s = system.sample_initial(64, torch.Generator().manual_seed(1), "test", F64)
+    defender = Defender(system, (8,), dtype=F64)
+    with torch.no_grad():
+        for p in defender.parameters():
+            p.zero_()
+        u = defender(system.observe_defender(s), s)
+    assert (u == 0).all()
+    saturated = Defender(system, (8,), generator=torch.Generator().manual_seed(3), dtype=F64)
+    with torch.no_grad():
+        for p in saturated.parameters():
+            p.mul_(1e3)
+        u = saturated(system.observe_defender(s), s)
+    low, high = system.action_bounds(s, "defender")
+    assert ((u >= low) & (u <= high)).all()  # inside the state's box, so inside [0, 2000] Nm
+    assert (u[:, 1] == 0).any() and (u[:, 1] > 1990).any()
+    attacker = AttackerPopulation(system, 1, (4,), dtype=F64)
+    with torch.no_grad():
+        for p in attacker.parameters():
+            p.zero_()
+        u_e = attacker(system.observe_attacker(s), torch.zeros(64, 2, dtype=F64), s)
+    assert (u_e[:, 1] == 1000).all()
+
+
 def test_default_spec(system: PlatoonEnergy) -> None:
     from stl.spec import load_spec
 
