@@ -50,10 +50,11 @@ import numpy as np
 import torch
 
 from adversarial.config import TrainConfig
-from adversarial.errors import TrainingError
+from adversarial.errors import ConfigError, TrainingError
 from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
 from adversarial.system import Environment, System
+from stl._names import did_you_mean
 from stl._output import atomic_write
 
 __all__ = ["CHECKPOINT", "METRICS", "Callback", "read_metrics", "Checkpoints", "MetricsLog", "Progress",
@@ -213,9 +214,6 @@ class Trainer:
     # --- setup ---------------------------------------------------------------------------
 
     def _select_scripted(self, key: str = "scripted_envs") -> dict[str, Environment]:
-        from adversarial.config import _did_you_mean
-        from adversarial.errors import ConfigError
-
         cfg = self.config
         if not (cfg.scripted_worst if key == "scripted_envs" else cfg.scripted_mix):
             return {}
@@ -225,7 +223,7 @@ class Trainer:
             if name not in envs:
                 raise ConfigError(
                     f"{key}: {self.system.name} has no scripted environment {name!r}"
-                    f"{_did_you_mean(name, envs)} (available: {', '.join(envs)})"
+                    f"{did_you_mean(name, envs)}; available: {', '.join(envs)}"
                 )
         return {name: envs[name] for name in names}
 
