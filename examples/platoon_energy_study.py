@@ -38,7 +38,9 @@ def _summary(system, states: np.ndarray, mask: np.ndarray) -> dict:
     e = energy_summary(system, s)
     d = system.signal_values(s)["d"]
     braking = e["brake"].sum() + e["motor_braking"].sum()
+    peak = s[:, :, 7].amax(1).numpy() / 1e3  # the largest energy consumed so far, per rollout
     return {
+        "peak_kj": float(peak.max()), "peak_p95_kj": float(np.percentile(peak, 95)),
         "satisfied": float(((d > 2) & (d < 10)).all(1).double().mean()),
         "kwh_per_100km": float(e["consumed"].sum() / e["distance"].sum() * 1e5 / 3.6e6),
         "regenerated_kj": float(e["regenerated"].mean() / 1e3),
@@ -67,12 +69,14 @@ def main() -> None:
     certification = {k: int((codes == c).sum()) for k, c in (("viable", Verdict.VIABLE), ("lost", Verdict.LOST))}
     controllers = {DEFENDER: DefenderController(trainer.defender.to(torch.float64))}
     controllers.update(system.baselines())
+    # The careful driver of the e_max choice (docs/platoon-energy.md): the certificate strategy.
+    controllers["certificate"] = system.certificate_controller(initial, cfg.H_test)
     envs = system.scripted_environments()
     table: dict[str, dict[str, dict]] = {}
     runs: dict[tuple[str, str], np.ndarray] = {}
     for cname, ctrl in controllers.items():
         table[cname] = {}
-        if ev is not None:
+        if ev is not None and cname in ev.controllers:
             states = ev.pairs[cname, ATTACKER].rollout.states.numpy()
             runs[cname, ATTACKER] = states
             table[cname][ATTACKER] = _summary(system, states, viable)
@@ -94,7 +98,13 @@ def main() -> None:
              "| controller | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for cname, row in table.items():
         cells = [f"{r['satisfied']:.3f} / {r['kwh_per_100km']:.1f} / {r['regenerated_kj']:.0f} / "
-                 f"{r['brake_share']:.2f}" for r in (row[n] for n in names)]
+                 f"{r['brake_share']:.2f}" if n in row else "" for r, n in ((row.get(n), n) for n in names)]
+        lines.append(f"| {cname} | " + " | ".join(cells) + " |")
+    lines += ["", "largest energy consumed within the rollout (for e_max), kJ: max / 95th percentile over "
+              "the viable states", "", "| controller | " + " | ".join(names) + " |",
+              "|---" * (len(names) + 1) + "|"]
+    for cname, row in table.items():
+        cells = [f"{row[n]['peak_kj']:.0f} / {row[n]['peak_p95_kj']:.0f}" if n in row else "" for n in names]
         lines.append(f"| {cname} | " + " | ".join(cells) + " |")
     if ev is not None:
         lines += ["", "falsified fraction of the lost states:", ""]
