@@ -27,6 +27,7 @@ Usage::
 
     python benchmarks/stl_online.py [--samples N] [--peer-samples N] [--json]
     python benchmarks/stl_online.py --memory [N] [--formula F]
+    python benchmarks/stl_online.py --intervals
 """
 
 from __future__ import annotations
@@ -239,6 +240,19 @@ def memory(n: int, block: int = 10_000, text: str = FORMULAS[0]) -> dict:
             "negative": violations, "seconds": time.perf_counter() - t0, "rss": marks}
 
 
+def intervals_cost(n: int = 3000, width: int = 1000) -> list[str]:
+    """Time one ``Monitor.intervals()`` call after ``n`` samples, windows of ``width``."""
+    x = np.random.default_rng(0).normal(size=n)
+    lines = []
+    for text in (f"G[0,{width}](x <= 3 & x >= -3)", f"(x > 0) U[0,{width}] (x > 2)"):
+        mon = Monitor(parse(text))
+        mon.update(np.arange(n, dtype=float), {"x": x})
+        t0 = time.perf_counter()
+        pending = len(mon.intervals())
+        lines.append(f"{text}: {pending} pending, intervals() {1e3 * (time.perf_counter() - t0):.1f} ms")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print a table (or JSON). Returns the exit status."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -250,8 +264,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="instead: stream N samples (default 1e7) and report resident memory")
     ap.add_argument("--formula", default=FORMULAS[0],
                     help="with --memory: the formula streamed (of x; default (a))")
+    ap.add_argument("--intervals", action="store_true",
+                    help="instead: the cost of one Monitor.intervals() call (RoSI)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
+    if args.intervals:
+        print("\n".join(intervals_cost()))
+        return 0
     if args.memory:
         report = memory(args.memory, text=args.formula)
         if args.json:

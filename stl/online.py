@@ -311,8 +311,8 @@ class Monitor:
         The bounds assume nothing of the samples to come: each may hold any values, arrive at
         any later time, or never arrive (the stream may end). So the final value of each sample
         lies in its interval, and the intervals of a sample only shrink as samples arrive. A
-        violation is certain as soon as an upper bound is negative. Cost: the pending samples
-        times their windows, per call (``docs/online.md``, "Intervals").
+        violation is certain as soon as an upper bound is negative. Cost: O(pending samples +
+        their windows) per call, monotone deques again (``docs/online.md``, "Intervals").
 
         Example:
             >>> from stl import parse
@@ -995,6 +995,29 @@ class _MinDeque:
         return _INF if self.is_min else -_INF
 
 
+def _sweep(at: Callable[[int], Bounds], windows: list[tuple[int, int]], is_min: bool) -> list[Bounds]:
+    """min (or max) of the lower and of the upper bounds ``at(j)`` over each window ``lo .. hi``.
+
+    The windows are monotone (both ends non-decreasing), so two monotone deques slide over them:
+    O(windows + samples), not their product. An empty window gives the identity.
+    """
+    low, up = _MinDeque(is_min), _MinDeque(is_min)
+    out = []
+    nxt = 0
+    for lo, hi in windows:
+        if nxt < lo:
+            nxt = lo
+        while nxt <= hi:
+            x, y = at(nxt)
+            low.push(nxt, x)
+            up.push(nxt, y)
+            nxt += 1
+        low.evict(lo)
+        up.evict(lo)
+        out.append((low.best(), up.best()))
+    return out
+
+
 class _Window(_Node):
     """``G F H O``: a monotone deque over the window of each sample."""
 
@@ -1031,21 +1054,19 @@ class _Window(_Node):
         child.drop(self.nxt if self.dq.keep_first else min(self.nxt, self.bounds.lo))
 
     def pending(self, n: int) -> tuple[list[float], list[float]]:
-        at = self.child.bounds_reader(n)
         dq = self.dq
         is_min = dq.is_min
         op = _min2 if is_min else _max2
-        none = _INF if is_min else -_INF
         # The samples before nxt are in the deque only (a stream-long window keeps its best).
         start = self.nxt if dq.keep_first else 0
-        head = dq.best() if dq.keep_first else none
+        head = dq.best()
+        windows = [self.bounds.peek(i, n) for i in range(self.count, n)]
+        found = _sweep(self.child.bounds_reader(n),
+                       [(max(lo, start), hi) for lo, hi, _ in windows], is_min)
         low, up = [], []
-        for i in range(self.count, n):
-            lo, hi, open_ = self.bounds.peek(i, n)
-            a = b = head
-            for j in range(max(lo, start), hi + 1):
-                x, y = at(j)
-                a, b = op(a, x), op(b, y)
+        for (_, _, open_), (a, b) in zip(windows, found):
+            if dq.keep_first:
+                a, b = op(head, a), op(head, b)
             if open_:  # samples to come may join: any value below (G) / above (F)
                 if is_min:
                     a = -_INF
@@ -1168,20 +1189,26 @@ class _Until(_Node):
 
     def pending(self, n: int) -> tuple[list[float], list[float]]:
         p, q = self.left.bounds_reader(n), self.right.bounds_reader(n)
+        idx = range(self.count, n)
+        windows = [self.bounds.peek(i, n) for i in idx]
+        # min p over i .. lo-1 (the samples arrived), and over the window (its upper bound).
+        before = _sweep(p, [(i, min(lo, n) - 1) for i, (lo, _, _) in zip(idx, windows)], True)
+        inside = _sweep(p, [(lo, hi) for lo, hi, _ in windows], True)
+        # (f_lo o ... o f_hi)(-inf) on the lower and on the upper bounds, sliding.
+        maps_l, maps_u = _ClampQueue(newest_inside=True), _ClampQueue(newest_inside=True)
+        nxt = 0
         low, up = [], []
-        for i in range(self.count, n):
-            lo, hi, open_ = self.bounds.peek(i, n)
-            bl = bu = _INF  # min p over i .. lo-1 (the samples arrived)
-            for k in range(i, min(lo, n)):
-                x, y = p(k)
-                bl, bu = _min2(bl, x), _min2(bu, y)
-            wl = wu = -_INF  # (f_lo o ... o f_hi)(-inf), from the newest map
-            tail = _INF  # min of p's upper bound over lo .. n-1
-            for k in range(hi, lo - 1, -1):
-                (pl, pu), (ql, qu) = p(k), q(k)
-                wl = _min2(pl, _max2(ql, wl))
-                wu = _min2(pu, _max2(qu, wu))
-                tail = _min2(tail, pu)
+        for (lo, hi, open_), (bl, bu), (_, tail) in zip(windows, before, inside):
+            if nxt < lo:
+                nxt = lo
+            while nxt <= hi:
+                (pl, pu), (ql, qu) = p(nxt), q(nxt)
+                maps_l.push(nxt, _min2(ql, pl), pl)
+                maps_u.push(nxt, _min2(qu, pu), pu)
+                nxt += 1
+            maps_l.evict(lo)
+            maps_u.evict(lo)
+            wl, wu = maps_l.value(), maps_u.value()
             if open_:
                 # A sample to come, at j, adds min(q_j, min p[i .. j]) to the sup: at most the
                 # min of p so far; at least nothing, unless the window has not started yet
@@ -1251,23 +1278,34 @@ class _Since(_Node):
 
     def pending(self, n: int) -> tuple[list[float], list[float]]:
         p, q = self.left.bounds_reader(n), self.right.bounds_reader(n)
-        maps = self.maps
-        # A stream-long window: the maps before nxt_maps are one running composition.
-        start = 0 if maps.keep_all else self.nxt_maps
-        head = maps.value() if not maps.keep_all else -_INF
+        idx = range(self.count, n)
+        windows = [self.bounds.peek(i, n) for i in idx]
+        after = _sweep(p, [(hi + 1, i) for i, (_, hi, _) in zip(idx, windows)], True)
+        bounded = self.maps.keep_all
+        # Bounded: (f_hi o ... o f_lo)(-inf) slides. Unbounded: the windows only grow, from the
+        # running composition of the maps already pushed.
+        maps_l, maps_u = _ClampQueue(newest_inside=False), _ClampQueue(newest_inside=False)
+        wl = wu = self.maps.value()
+        nxt = 0 if bounded else self.nxt_maps
         low, up = [], []
-        for i in range(self.count, n):
-            lo, hi, _ = self.bounds.peek(i, n)
-            wl = wu = head  # (f_hi o ... o f_lo)(-inf), from the oldest map
-            for k in range(max(lo, start), hi + 1):
-                (pl, pu), (ql, qu) = p(k), q(k)
-                wl = _min2(pl, _max2(ql, wl))
-                wu = _min2(pu, _max2(qu, wu))
-            for k in range(hi + 1, i + 1):
-                x, y = p(k)
-                wl, wu = _min2(wl, x), _min2(wu, y)
-            low.append(wl)
-            up.append(wu)
+        for (lo, hi, _), (al, au) in zip(windows, after):
+            if nxt < lo:
+                nxt = lo
+            while nxt <= hi:
+                (pl, pu), (ql, qu) = p(nxt), q(nxt)
+                if bounded:
+                    maps_l.push(nxt, _min2(ql, pl), pl)
+                    maps_u.push(nxt, _min2(qu, pu), pu)
+                else:
+                    wl = _min2(pl, _max2(ql, wl))
+                    wu = _min2(pu, _max2(qu, wu))
+                nxt += 1
+            if bounded:
+                maps_l.evict(lo)
+                maps_u.evict(lo)
+                wl, wu = maps_l.value(), maps_u.value()
+            low.append(_min2(al, wl))
+            up.append(_min2(au, wu))
         return low, up
 
     def oldest_time(self) -> int:
