@@ -5,8 +5,7 @@ tables are therefore kept next to the grammar as JSON (``grammar_tables.json``: 
 pickle, never code), stamped with the SHA-256 of the grammar text and the Lark version that
 built them. :func:`parser` uses them only when both stamps match and builds the parser from
 the grammar otherwise (an edited grammar or another Lark version is slower, never wrong).
-After editing the grammar, refresh the file with ``python -m stl._grammar`` (a test fails
-until then).
+After editing the grammar, refresh the file with ``make grammar`` (a test fails until then).
 
 Example:
     >>> parser().parse("x > 1", start="formula").data
@@ -18,8 +17,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import sys
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -39,8 +36,19 @@ OPTIONS: dict[str, Any] = {
 }
 
 
+def _read(name: str) -> str:
+    # Next to this file (the package is installed as files); importlib.resources, which also
+    # reads zipped packages, costs more to import than the tables save.
+    try:
+        return Path(__file__).with_name(name).read_text(encoding="utf-8")
+    except OSError:
+        from importlib import resources
+
+        return resources.files("stl").joinpath(name).read_text(encoding="utf-8")
+
+
 def _grammar_text() -> str:
-    return resources.files("stl").joinpath(GRAMMAR).read_text(encoding="utf-8")
+    return _read(GRAMMAR)
 
 
 def _stamp(text: str) -> dict[str, str]:
@@ -61,7 +69,7 @@ def _int_keys(obj: dict[str, Any]) -> dict[Any, Any]:
 def _load(text: str) -> Lark | None:
     """The parser from the stored tables, or ``None`` if they are missing or stale."""
     try:
-        raw = resources.files("stl").joinpath(TABLES).read_text(encoding="utf-8")
+        raw = _read(TABLES)
     except OSError:
         return None
     stored = json.loads(raw, object_hook=_int_keys)
@@ -105,7 +113,3 @@ def main() -> int:
     atomic_write(target, lambda tmp: Path(tmp).write_text(content, encoding="utf-8"), what="tables")
     print(f"wrote {target} (lark {lark.__version__})")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -101,9 +101,11 @@ class _Ctx:
 
 
 def refuse_sample_operators(formula: S.Formula) -> None:
-    """Raise if ``formula`` counts samples (``prev next rise fall``): no meaning in dense time."""
+    """Raise if ``formula`` counts samples (``prev next rise fall``, of formulas or values): no
+    meaning in dense time."""
     for node in formula.walk():
-        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall)):  # rise/fall: defined by prev
+        # rise/fall: defined by prev; prev/next of a value count samples too.
+        if isinstance(node, (S.Prev, S.Next, S.Rise, S.Fall, S.ValueStep)):
             raise STLError(
                 f"'{node}' counts samples: it has no meaning in dense time "
                 "(use interpolation='samples')"
