@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from adversarial.cli import _open_run
 from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
 from adversarial.policies import DefenderController
 from adversarial.rollout import rollout
+from adversarial.runs import open_run
 from adversarial.system import Verdict
 from stl_adversarial_plugins.platoon_energy import energy_summary
 
@@ -59,7 +59,7 @@ def main() -> None:
     out = args.out or args.run_dir / "energy"
     out.mkdir(parents=True, exist_ok=True)
 
-    trainer, _ = _open_run(args.run_dir)
+    trainer, _ = open_run(args.run_dir)
     system, cfg = trainer.system, trainer.config
     ev = evaluate(system, trainer.spec, trainer.defender, trainer.attacker, cfg) if args.attacker else None
     initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test",
