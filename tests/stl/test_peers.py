@@ -93,10 +93,13 @@ def test_rtamt_matches_extended_operators(phi, tr):
 
 @needs_rtamt
 @_SETTINGS
-@given(phi=formulas(max_leaves=3, constants=False, value_steps=True), tr=traces(min_len=2, max_len=15))
+@given(phi=formulas(max_leaves=3, constants=False, until=False, value_steps=True),
+       tr=traces(min_len=2, max_len=15))
 def test_rtamt_matches_value_steps(phi, tr):
     """prev/next of values inside expressions (rtamt's "prev x") against rtamt. Where ours is
-    NaN (inf - inf past the trace) rtamt's Python min/max may drop the NaN: not compared."""
+    NaN (inf - inf past the trace) rtamt's Python min/max may drop the NaN: not compared. No
+    until/since: with a NaN operand their fast algorithms spread the NaN further than the
+    reference does (docs/semantics.md), which `_ours` would report before rtamt is asked."""
     signals, time = _uniform(tr)
     ours, peer = _ours(phi, signals, time), P.rtamt_robustness(phi, signals, time)
     _close(ours, peer, ~np.isnan(ours), P.to_rtamt(phi, dt=0.5))
