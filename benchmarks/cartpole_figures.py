@@ -34,11 +34,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adversarial.cli import _open_run  # noqa: E402
 from adversarial.evaluation import _requirement_scores  # noqa: E402
 from adversarial.objective import combine  # noqa: E402
 from adversarial.policies import DefenderController  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
+from adversarial.runs import open_run  # noqa: E402
 from adversarial.system import Environment  # noqa: E402
 
 BASELINE = "lqr_smc"
@@ -108,7 +108,7 @@ def main() -> None:
     tables(args.run_dir)
     if args.tables_only:
         return
-    trainer, _ = _open_run(args.run_dir)
+    trainer, _ = open_run(args.run_dir)
     system, spec, cfg = trainer.system, trainer.spec, trainer.config
     args.out.mkdir(parents=True, exist_ok=True)
     initial = system.sample_initial(cfg.n_test, torch.Generator().manual_seed(cfg.test_seed), "test", torch.float64)
