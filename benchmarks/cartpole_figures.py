@@ -35,11 +35,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adversarial.cli import _open_run  # noqa: E402
 from adversarial.evaluation import _requirement_scores  # noqa: E402
 from adversarial.objective import combine  # noqa: E402
 from adversarial.policies import DefenderController  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
+from adversarial.runs import open_run  # noqa: E402
 from adversarial.system import Environment, Verdict  # noqa: E402
 
 BASELINE = "lqr_smc"
@@ -121,7 +121,7 @@ def main() -> None:
                     help="attacker adaptation steps per controller (default: the run's)")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    trainer, _ = _open_run(args.run_dir)
+    trainer, _ = open_run(args.run_dir)
     if not args.no_tables:
         tables(trainer, args.adapt_steps)
     if args.tables_only:

@@ -131,7 +131,10 @@ class PlatoonEnergy(GapFollowing, System):
         Signal("p", "W", "follower electric power (last step; < 0: regeneration)"),
         Signal("e", "J", "follower electric energy consumed since the start, net of regeneration"),
     )
-    defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
+    # rest: the untrained defender coasts with the brake off (the squash's zero, see
+    # docs/platoon-energy.md); the attacker keeps the centred squash.
+    defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
+                                  rest=(0.0, 0.0))
     attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
     noise_dim = 2
     default_spec = SPEC_PATH
@@ -140,8 +143,11 @@ class PlatoonEnergy(GapFollowing, System):
     # The networks see (v_l, v_f, d) and command torques whatever the constants.
     evaluation_params = ("mass", "rho", "drag", "area", "rolling", "g", "brake_max")
     # The platoon's recipe (docs/platoon.md): horizon curriculum 40 -> 100 steps, the defender
-    # trained against the worst of the attacker population and the worst-case scripted leaders.
-    default_hparams = dict(Platoon.default_hparams)
+    # trained against the worst of the attacker population and the worst-case scripted leaders;
+    # a quarter of its batch drives behind the calm leaders instead, where the energy is its
+    # own choice (docs/platoon-energy.md, "Default hyperparameters").
+    default_hparams = {**Platoon.default_hparams, "scripted_mix": 0.25,
+                       "scripted_mix_envs": ("constant", "pulse", "random", "stop_and_go")}
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
         super().__init__(params, dt=dt)
