@@ -191,8 +191,9 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="CSV file with a header row (or - for stdin), Parquet or Feather file")
     def add_interpolation(p: argparse.ArgumentParser) -> None:
         p.add_argument("--interpolation", choices=INTERPOLATIONS, default="samples",
-                       help="read signals between samples not at all (samples, the default) or "
-                       "held until the next sample (previous: dense time, docs/semantics.md)")
+                       help="read signals between samples not at all (samples, the default), "
+                       "held until the next sample (previous) or interpolated linearly (linear; "
+                       "not for stl monitor): dense time, docs/semantics.md")
 
     add_interpolation(check)
     check.add_argument("--format", choices=("csv", "parquet", "feather"), default=None,

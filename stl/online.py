@@ -191,7 +191,8 @@ class Monitor:
         if interpolation not in ("samples", "previous"):
             raise STLError(
                 f"interpolation must be 'samples' or 'previous' for online monitoring, got "
-                f"{interpolation!r}"
+                f"{interpolation!r}" + (" ('linear' is offline only: stl check, "
+                                        "Formula.robustness)" if interpolation == "linear" else "")
             )
         self._held = interpolation == "previous"
         if self._held:

@@ -187,7 +187,8 @@ class Spec:
             dt: uniform sampling period.
             semantics: ``"exact"`` or a smooth variant (torch only).
             temperature: sharpness of smooth semantics.
-            interpolation: ``"samples"`` or ``"previous"`` (see :meth:`Formula.robustness`).
+            interpolation: ``"samples"``, ``"previous"`` or ``"linear"`` (see
+                :meth:`Formula.robustness`).
 
         Returns:
             requirement name -> robustness of shape ``[..., T]``, in file order.

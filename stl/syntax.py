@@ -507,9 +507,11 @@ class Formula(Node):
                 documents.
             temperature: sharpness of the smooth semantics (ignored by ``"exact"``).
             interpolation: how signals are read between samples: ``"samples"`` (not at all,
-                the default) or ``"previous"`` (held constant until the next sample: windows
-                are intervals of continuous time, exact robustness at the samples; NumPy,
-                exact semantics; ``docs/semantics.md``, "Dense time").
+                the default), ``"previous"`` (held constant until the next sample) or
+                ``"linear"`` (interpolated linearly; NumPy arrays only, expressions affine in
+                the signals, ``abs``, ``min``, ``max``). In both dense modes windows are
+                intervals of continuous time and robustness is exact at the samples
+                (``docs/semantics.md``, "Dense time").
 
         Returns:
             robustness of shape ``[..., T]``: a NumPy ``float64`` array for array input, a tensor

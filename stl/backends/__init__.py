@@ -3,7 +3,9 @@
 * :mod:`stl.backends.numpy` — exact semantics on NumPy arrays (offline monitoring);
 * :mod:`stl.backends.torch` — exact and smooth semantics on torch tensors (training);
 * :mod:`stl.backends.dense` — dense time, signals held between samples
-  (``interpolation="previous"``): the geometry, with the values of either backend.
+  (``interpolation="previous"``): the geometry, with the values of either backend;
+* :mod:`stl.backends.dense_linear` — dense time, signals interpolated linearly
+  (``interpolation="linear"``): NumPy, exact.
 
 :func:`evaluate` picks the backend from the type of the signals without importing torch unless
 a tensor arrives, so ``import stl`` and ``stl check`` stay torch-free.
@@ -21,8 +23,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["INTERPOLATIONS", "evaluate", "is_tensor"]
 
-INTERPOLATIONS = ("samples", "previous")
-"""How signals are read between samples: not at all (``samples``), held (``previous``)."""
+INTERPOLATIONS = ("samples", "previous", "linear")
+"""How signals are read between samples: not at all (``samples``), held (``previous``),
+linearly interpolated (``linear``)."""
 
 
 def is_tensor(value: Any) -> bool:
@@ -44,21 +47,30 @@ def evaluate(
     if interpolation not in INTERPOLATIONS:
         raise STLError(
             f"interpolation must be one of {', '.join(map(repr, INTERPOLATIONS))}, got "
-            f"{interpolation!r} ('linear' is not implemented)"
+            f"{interpolation!r}"
         )
     if any(is_tensor(v) for v in signals.values()):
+        if interpolation == "linear":
+            raise STLError(
+                "interpolation='linear' is exact in the NumPy backend only: pass NumPy arrays "
+                "(torch tensors support 'samples' and 'previous')"
+            )
         from stl.backends import torch as backend
 
         return backend.robustness(
             formula, signals, time, dt=dt, semantics=semantics, temperature=temperature,
             interpolation=interpolation,
         )
-    if interpolation == "previous":
+    if interpolation != "samples":
         if semantics != "exact":
             raise STLError(
                 f"semantics {semantics!r} needs torch tensors: NumPy arrays give only 'exact' "
                 "robustness (pass torch tensors to use smooth semantics)"
             )
+        if interpolation == "linear":
+            from stl.backends import dense_linear
+
+            return dense_linear.robustness(formula, signals, time, dt=dt)
         from stl.backends import dense
 
         return dense.robustness(formula, signals, time, dt=dt)

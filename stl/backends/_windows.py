@@ -43,6 +43,7 @@ import numpy as np
 
 __all__ = [
     "grid_period",
+    "range_reduce",
     "sample_window",
     "since_unbounded",
     "sliding_max",
@@ -493,6 +494,35 @@ def _gather(values: np.ndarray, idx: np.ndarray, valid: np.ndarray, fill: float)
     if not np.all(valid):
         out[..., ~valid] = fill
     return out
+
+
+def range_reduce(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, op, fill: float) -> np.ndarray:
+    """``out[..., i] = op-reduce(x[..., lo[i] : hi[i] + 1])`` for any number of ranges.
+
+    Unlike :func:`sliding_min`, the ranges need not be monotone nor one per element of ``x``
+    (the dense-time backends ask for the ranges of arbitrary query times). Sparse-table doubling,
+    O((M + Q) log w).
+
+    Args:
+        x: values ``[..., M]`` (float).
+        lo, hi: inclusive bounds ``[Q]`` (``0 <= lo``, ``hi <= M - 1``; empty where ``lo > hi``).
+        op: ``np.minimum`` or ``np.maximum``.
+        fill: the value of an empty range.
+
+    Example:
+        >>> range_reduce(np.array([3.0, 1.0, 2.0]), np.array([0, 2, 1]), np.array([2, 2, 0]),
+        ...              np.minimum, math.inf).tolist()
+        [1.0, 2.0, inf]
+    """
+    x = np.asarray(x, dtype=np.float64)
+    lo, hi = np.asarray(lo, dtype=np.int64), np.asarray(hi, dtype=np.int64)
+    m, q = x.shape[-1], lo.shape[0]
+    if q > m:  # one result per element: pad the values (never read) ...
+        x = np.concatenate([x, np.full(x.shape[:-1] + (q - m,), fill)], axis=-1)
+    elif q < m:  # ... or the ranges (empty ones)
+        lo = np.concatenate([lo, np.ones(m - q, dtype=np.int64)])
+        hi = np.concatenate([hi, np.zeros(m - q, dtype=np.int64)])
+    return _sparse_table(x, lo, hi, op, fill)[..., :q]
 
 
 def _sparse_table(x: np.ndarray, lo, hi, op, fill: float) -> np.ndarray:

@@ -50,7 +50,9 @@ from stl.backends._inputs import check_time
 from stl.backends._windows import time_tolerance
 from stl.errors import STLError
 
-__all__ = ["DENSE", "Ops", "Signal", "evaluate", "refuse_sample_operators", "robustness"]
+__all__ = [
+    "DENSE", "Ops", "Signal", "checked_trace", "evaluate", "refuse_sample_operators", "robustness",
+]
 
 _POINTWISE_LEAVES = (S.Compare, S.TrueF, S.FalseF)
 
@@ -163,16 +165,24 @@ def robustness(
         ([0.0, 0.5, 1.0], [1.0, -2.0, inf])
     """
     refuse_sample_operators(formula)
-    # The sampled backend checks the signals and the time base, and gives the output shape.
-    shape = sampled.robustness(formula, signals, time, dt=dt).shape
+    shape, t = checked_trace(formula, signals, time, dt)
     n = shape[-1]
-    t, step = check_time(time, dt, n)
-    t = np.arange(n, dtype=np.float64) * step if t is None else t
     out, at_samples = evaluate(formula, t, _NumpyOps(signals, t))
     batch = shape[:-1]
     if breakpoints:
         return out.b.copy(), np.array(np.broadcast_to(out.atoms[..., ::2], batch + out.b.shape))
     return np.array(np.broadcast_to(at_samples, batch + (n,)), dtype=np.float64)
+
+
+def checked_trace(
+    formula: S.Formula, signals: Mapping[str, Any], time: Any, dt: float | None
+) -> tuple[tuple[int, ...], np.ndarray]:
+    """``(shape, time)``: the result shape ``[..., T]`` and the time stamps ``[T]`` of a call on
+    NumPy signals, checked as the sampled backend checks them (with its messages)."""
+    shape = sampled.robustness(formula, signals, time, dt=dt).shape
+    n = shape[-1]
+    t, step = check_time(time, dt, n)
+    return shape, np.arange(n, dtype=np.float64) * step if t is None else t
 
 
 class _NumpyOps:

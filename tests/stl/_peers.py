@@ -4,9 +4,10 @@ Two peers, both optional test-only dependencies (the ``test`` extra):
 
 * **rtamt** (``rtamt.StlDiscreteTimeSpecification``, offline ``evaluate``): discrete time, one
   output per input sample, windows counted in samples;
-* **stlrom** (Breach's robust online monitor, ``stlrom.STLDriver``): dense time, here with
-  piecewise-constant (``"PREVIOUS"``) interpolation so that values at the sample times are the
-  sampled semantics.
+* **stlrom** (Breach's robust online monitor, ``stlrom.STLDriver``): dense time, by default
+  with piecewise-constant (``"PREVIOUS"``) interpolation so that values at the sample times are
+  the sampled semantics; ``interpol="LINEAR"`` (stlrom's own default) for
+  ``interpolation="linear"``.
 
 Each adapter renders one of our formula trees in the peer's syntax (rewriting what the peer
 spells differently, see ``docs/peers.md``), runs the peer offline on a whole trace and returns
@@ -358,16 +359,24 @@ def _balanced(text: str) -> bool:
     return depth == 0
 
 
-def _stlrom_monitor(phi: S.Formula, signals: Mapping[str, Any], time: np.ndarray, text: str):
+_INTERPOLS = ("PREVIOUS", "LINEAR")
+
+
+def _stlrom_monitor(
+    phi: S.Formula, signals: Mapping[str, Any], time: np.ndarray, text: str, interpol: str
+):
     import stlrom
 
+    if interpol not in _INTERPOLS:
+        raise ValueError(f"interpol must be one of {_INTERPOLS}, got {interpol!r}")
     names = phi.signals or ("x",)
     driver = stlrom.STLDriver()
     if not driver.parse_string(f"signal {', '.join(names)}\nphi := {text}\n"):
         raise PeerUnsupported(f"stlrom could not parse {text!r}")
     # PREVIOUS: piecewise-constant interpolation, so that the value at a sample time is the
     # sample and a window [t+a, t+b] on the sample grid covers exactly the samples in it.
-    driver.set_interpol("PREVIOUS")
+    # The monitor keeps the driver's setting (stlrom applies it when it evaluates).
+    driver.set_interpol(interpol)
     n = len(time)
     if phi.signals:
         columns = [np.broadcast_to(np.asarray(signals[k], dtype=float), (n,)) for k in names]
@@ -402,8 +411,12 @@ def _check_stlrom_until(phi: S.Formula, span: float, under_temporal: bool = Fals
             _check_stlrom_until(child, span, under_temporal or isinstance(phi, temporal))
 
 
-def stlrom_prepare(phi: S.Formula, signals: Mapping[str, Any], time: Any = None):
+def stlrom_prepare(
+    phi: S.Formula, signals: Mapping[str, Any], time: Any = None, *, interpol: str = "PREVIOUS"
+):
     """An stlrom monitor for ``phi`` loaded with the trace (time shifted to start at 0).
+
+    ``interpol``: stlrom's interpolation, ``"PREVIOUS"`` or ``"LINEAR"``.
 
     Returns:
         ``(monitor, time)``: pass both to :func:`stlrom_evaluate`.
@@ -418,7 +431,7 @@ def stlrom_prepare(phi: S.Formula, signals: Mapping[str, Any], time: Any = None)
     if n < 2 and any(isinstance(node, S.Until) for node in phi.walk()):
         raise PeerUnsupported("stlrom: point evaluation of an until can crash stlrom 0.3.0")
     _check_stlrom_until(phi, span)
-    return _stlrom_monitor(phi, signals, time, to_stlrom(phi, span=span)), time
+    return _stlrom_monitor(phi, signals, time, to_stlrom(phi, span=span), interpol), time
 
 
 def stlrom_evaluate(monitor: Any, time: np.ndarray, *, method: str = "signal") -> np.ndarray:
@@ -441,10 +454,13 @@ def stlrom_evaluate(monitor: Any, time: np.ndarray, *, method: str = "signal") -
         pieces = monitor.get_signal().get_samples_list()
         starts = np.array([p.time for p in pieces])
         values = np.array([p.value for p in pieces])
+        slopes = np.array([p.derivative for p in pieces])
         # Right-continuous pieces: the value at t is that of the last piece starting at or
-        # before t (a hair of tolerance for the i*dt round-off of the piece times).
+        # before t (a hair of tolerance for the i*dt round-off of the piece times), on its
+        # line (slope 0 with PREVIOUS).
         idx = np.searchsorted(starts, time[:-1] + 1e-9 * max(1.0, span), side="right") - 1
-        out[:-1] = values[np.clip(idx, 0, len(values) - 1)]
+        idx = np.clip(idx, 0, len(values) - 1)
+        out[:-1] = values[idx] + slopes[idx] * (time[:-1] - starts[idx])
     return out
 
 
@@ -454,8 +470,10 @@ def stlrom_robustness(
     time: Any = None,
     *,
     method: str = "signal",
+    interpol: str = "PREVIOUS",
 ) -> np.ndarray:
-    """Robustness of ``phi`` at every sample time by stlrom (offline, PREVIOUS interpolation).
+    """Robustness of ``phi`` at every sample time by stlrom (offline; PREVIOUS interpolation
+    unless ``interpol="LINEAR"``).
 
     ``method="signal"`` evaluates once over the whole horizon (``eval_rob(t0, tN)``) and reads
     stlrom's piecewise-constant robustness signal at each sample time; the signal has no piece
@@ -470,6 +488,7 @@ def stlrom_robustness(
         signals: name -> ``[T]`` values.
         time: ``[T]`` time stamps (default ``0, 1, ...``).
         method: ``"signal"`` or ``"pointwise"``.
+        interpol: stlrom's interpolation, ``"PREVIOUS"`` (piecewise constant) or ``"LINEAR"``.
 
     Returns:
         ``[T]`` float64 robustness.
@@ -484,7 +503,7 @@ def stlrom_robustness(
     """
     if method == "pointwise" and any(isinstance(node, S.Until) for node in phi.walk()):
         raise PeerUnsupported("stlrom: point evaluation of an until can crash stlrom 0.3.0")
-    monitor, time = stlrom_prepare(phi, signals, time)
+    monitor, time = stlrom_prepare(phi, signals, time, interpol=interpol)
     return stlrom_evaluate(monitor, time, method=method)
 
 

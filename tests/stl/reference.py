@@ -238,3 +238,75 @@ def dense_robustness(
     rho = robustness(phi, held, grid)
     at = {g: r for g, r in zip(grid, rho)}
     return [at[t] for t in time]
+
+
+def _grid(time: Sequence[float], step: float) -> list[float]:
+    """The sample times united with the multiples of ``step`` in ``[t_0, t_last]``."""
+    t0, t1 = time[0], time[-1]
+    return sorted(set(time) | {k * step for k in range(math.ceil(t0 / step), math.floor(t1 / step) + 1)})
+
+
+def _slope(e: S.Expr, slopes: Mapping[str, float]) -> float:
+    """A Lipschitz constant (in time) of an affine/abs/min/max expression of linear signals."""
+    if isinstance(e, S.Var):
+        return slopes[e.name]
+    if isinstance(e, S.Const):
+        return 0.0
+    if isinstance(e, (S.Neg, S.Abs)):
+        return _slope(e.arg, slopes)
+    if isinstance(e, S.Func2) and e.name in ("min", "max"):
+        return max(_slope(e.left, slopes), _slope(e.right, slopes))
+    if isinstance(e, S.BinOp) and e.op in "+-":
+        return _slope(e.left, slopes) + _slope(e.right, slopes)
+    if isinstance(e, S.BinOp) and e.op == "*" and not (e.left.signals and e.right.signals):
+        const, other = (e.left, e.right) if not e.left.signals else (e.right, e.left)
+        return abs(_expr(const, {}, 0, 1)) * _slope(other, slopes)
+    if isinstance(e, S.BinOp) and e.op == "/" and not e.right.signals:
+        return _slope(e.left, slopes) / abs(_expr(e.right, {}, 0, 1))
+    raise TypeError(f"not piecewise linear: {e}")
+
+
+def linear_robustness(
+    phi: S.Formula, signals: Mapping[str, Sequence[float]], time: Sequence[float], step: float
+) -> tuple[list[float], float]:
+    """Dense time with signals interpolated linearly between samples, on a fine grid.
+
+    The signals are interpolated linearly at the grid points (``time`` and the multiples of
+    ``step`` in ``[t_0, t_last]``) and the sampled semantics is applied there; the result is
+    read at the samples. Returns ``(values, bound)``.
+
+    Error bound (``bound``): when every time stamp and every interval bound is a multiple of
+    ``step``, every window of a grid point has grid points at its ends, and every time of a
+    window is within ``step`` of a grid point of the window on the same side of any jump (jumps
+    sit at multiples of ``step``: they are where windows leave the trace). Every finite piece of
+    every robustness signal is ``L``-Lipschitz, ``L`` the largest Lipschitz constant of the
+    predicates (their slopes between samples), so each temporal operator errs by at most
+    ``L * step`` over what its arguments err: ``|value - exact| <= n * L * step``, ``n`` the
+    number of temporal operators. Infinite values (empty windows, ``true``/``false``) are exact.
+    """
+    time = [float(t) for t in time]
+    grid = _grid(time, step)
+    slopes, lines = {}, {}
+    for name, vals in signals.items():
+        vals = [float(v) for v in vals]
+        slopes[name] = max((abs(vals[k + 1] - vals[k]) / (time[k + 1] - time[k])
+                            for k in range(len(time) - 1)), default=0.0)
+        k, out = 0, []
+        for g in grid:
+            while k + 2 < len(time) and time[k + 1] <= g:
+                k += 1
+            if len(time) == 1 or g == time[k]:
+                out.append(vals[k])
+            elif g == time[k + 1]:
+                out.append(vals[k + 1])
+            else:
+                w = (g - time[k]) / (time[k + 1] - time[k])
+                out.append(vals[k] + (vals[k + 1] - vals[k]) * w)
+        lines[name] = out
+    rho = robustness(phi, lines, grid)
+    at = dict(zip(grid, rho))
+    predicates = [n for n in phi.walk() if isinstance(n, S.Compare)]
+    lipschitz = max((_slope(n.left, slopes) + _slope(n.right, slopes) for n in predicates), default=0.0)
+    temporal = sum(isinstance(n, (S.Always, S.Eventually, S.Historically, S.Once, S.Until, S.Since))
+                   for n in phi.walk())
+    return [at[t] for t in time], temporal * lipschitz * step

@@ -30,20 +30,26 @@ def _const() -> st.SearchStrategy[S.Const]:
 
 
 def expressions(
-    max_leaves: int = 4, *, functions: bool = False, steps: bool = False
+    max_leaves: int = 4, *, functions: bool = False, steps: bool = False, linear: bool = False
 ) -> st.SearchStrategy[S.Expr]:
     """Random expressions; ``functions`` adds ``sqrt exp log pow min max``, applied only where
     they are defined (``sqrt(abs(e))``, ``log(abs(e) + 1)``, integer powers...), so that
     evaluation never hits a domain error; ``steps`` adds ``prev(e)`` and ``next(e)`` (``+inf``
-    past the trace, so ``inf - inf`` can make NaN there)."""
+    past the trace, so ``inf - inf`` can make NaN there); ``linear`` keeps the expressions
+    piecewise linear in the signals (products by constants only, plus ``min`` and ``max``)."""
     leaves = st.one_of(st.builds(S.Var, st.sampled_from(SIGNALS)), _const())
 
     def extend(inner):
         options = [
-            st.builds(S.BinOp, st.sampled_from(["+", "-", "*"]), inner, inner),
+            st.builds(S.BinOp, st.sampled_from(["+", "-"] if linear else ["+", "-", "*"]), inner, inner),
             st.builds(S.Neg, inner),
             st.builds(S.Abs, inner),
         ]
+        if linear:
+            options += [
+                st.builds(lambda e, c: S.BinOp("*", c, e), inner, _const()),
+                st.builds(S.Func2, st.sampled_from(["min", "max"]), inner, inner),
+            ]
         if functions:
             options += [
                 st.builds(lambda e: S.Func("sqrt", S.Abs(e)), inner),
@@ -76,10 +82,13 @@ def any_expressions(max_leaves: int = 4) -> st.SearchStrategy[S.Expr]:
     )
 
 
-def predicates(functions: bool = False, steps: bool = False) -> st.SearchStrategy[S.Compare]:
+def predicates(
+    functions: bool = False, steps: bool = False, linear: bool = False
+) -> st.SearchStrategy[S.Compare]:
     return st.builds(
         S.Compare, st.sampled_from(["<", "<=", ">", ">="]),
-        expressions(3, functions=functions, steps=steps), expressions(2, functions=functions, steps=steps),
+        expressions(3, functions=functions, steps=steps, linear=linear),
+        expressions(2, functions=functions, steps=steps, linear=linear),
     )
 
 
@@ -92,18 +101,21 @@ def formulas(
     equality: bool = False,
     extended: bool = False,
     value_steps: bool = False,
+    linear: bool = False,
 ) -> st.SearchStrategy[S.Formula]:
     """Random formulas over signals ``x, y, z``; flags switch operator families off.
 
     ``extended`` adds the operators of issue 13 (``xor prev next rise fall`` and functions in
     expressions), which not every evaluator (the peers, the online monitor) supports;
-    ``value_steps`` adds ``prev``/``next`` of values in predicates (not monitored online)."""
-    atoms = [predicates(functions=extended, steps=value_steps)]
+    ``value_steps`` adds ``prev``/``next`` of values in predicates (not monitored online);
+    ``linear`` keeps every expression piecewise linear in the signals (``interpolation="linear"``)."""
+    atoms = [predicates(functions=extended, steps=value_steps, linear=linear)]
     if constants:
         atoms.append(st.sampled_from([S.TrueF(), S.FalseF()]))
     if equality:
         atoms.append(
-            st.builds(S.Compare, st.sampled_from(["==", "!="]), expressions(2), expressions(2))
+            st.builds(S.Compare, st.sampled_from(["==", "!="]), expressions(2, linear=linear),
+                      expressions(2, linear=linear))
         )
 
     def extend(inner):

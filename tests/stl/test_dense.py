@@ -82,8 +82,8 @@ def test_entry_points(tmp_path, capsys):
     assert phi.robustness({"x": x}, t, interpolation="previous").tolist() == [1.0, -1.0, 3.0, -math.inf]
     spec = parse_spec("require r: F[1,2](x > 0)")
     assert spec.robustness({"x": x}, t, interpolation="previous")["r"].tolist()[0] == 1.0
-    with pytest.raises(STLError, match="'linear' is not implemented"):
-        phi.robustness({"x": x}, t, interpolation="linear")
+    with pytest.raises(STLError, match="must be one of 'samples', 'previous', 'linear'"):
+        phi.robustness({"x": x}, t, interpolation="cubic")
     csv = tmp_path / "t.csv"
     csv.write_text("time,x\n0,1\n5,-1\n10,3\n15,-2\n")
     assert main(["check", "F[1,2](x > 0)", str(csv)]) == 1

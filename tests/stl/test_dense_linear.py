@@ -1,0 +1,302 @@
+"""Dense time with signals interpolated linearly (``interpolation="linear"``): the exact
+backend against a fine-grid reference, itself on refined traces, and stlrom's LINEAR monitor."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from stl import parse
+from stl import syntax as S
+from stl.backends import dense_linear as linear
+from stl.errors import STLError
+from tests.stl import _peers as P
+from tests.stl import reference
+from tests.stl.strategies import formulas, intervals, traces
+
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+STLROM_MISSING = P.peer_missing("stlrom")
+needs_stlrom = pytest.mark.skipif(STLROM_MISSING is not None, reason=str(STLROM_MISSING))
+
+
+def _within(got: np.ndarray, want: list[float], bound: float, text: str) -> None:
+    want = np.asarray(want, dtype=float)
+    same_inf = np.isinf(got) & (got == want)
+    finite = np.isfinite(got) & np.isfinite(want)
+    err = np.abs(np.where(finite, got, 0.0) - np.where(finite, want, 0.0))
+    ok = same_inf | (finite & (err <= bound + 1e-9))
+    assert ok.all(), f"{text}: bound {bound}\ngot  {got.tolist()}\nwant {want.tolist()}"
+
+
+@SETTINGS
+@given(formulas(max_leaves=4, equality=True, until=False, linear=True), traces(max_len=7, uniform=False))
+def test_matches_fine_grid_reference(phi, trace):
+    # Time stamps are multiples of 0.25 and bounds of 0.5, so the grid of 1/16 meets the
+    # conditions of the reference's error bound (tests/stl/reference.py, linear_robustness).
+    signals, time = trace
+    want, bound = reference.linear_robustness(phi, signals, time, step=1 / 16)
+    _within(linear.robustness(phi, signals, time), want, bound, str(phi))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(formulas(max_leaves=3, linear=True).filter(
+    lambda f: any(isinstance(n, (S.Until, S.Since)) for n in f.walk())),
+    traces(max_len=6, uniform=False))
+def test_until_since_match_fine_grid_reference(phi, trace):
+    signals, time = trace
+    want, bound = reference.linear_robustness(phi, signals, time, step=1 / 8)
+    _within(linear.robustness(phi, signals, time), want, bound, str(phi))
+
+
+def _refined(signals, time, k: int):
+    """The same piecewise-linear signals with ``k`` more samples in every interval."""
+    w = np.arange(k + 1) / (k + 1)
+    fine = np.concatenate([time[:-1, None] + np.diff(time)[:, None] * w, time[-1:, None]], axis=None)
+    return {n: np.interp(fine, time, v) for n, v in signals.items()}, fine
+
+
+@SETTINGS
+@given(formulas(max_leaves=5, equality=True, linear=True), traces(max_len=8, uniform=False),
+       st.integers(1, 3))
+def test_more_samples_on_the_same_lines_change_nothing(phi, trace, k):
+    """Adding samples on the interpolating lines leaves the dense signals, hence robustness
+    at the original samples, unchanged (up to the rounding of crossing times)."""
+    signals, time = trace
+    want = linear.robustness(phi, signals, time)
+    fine_signals, fine = _refined(signals, time, k)
+    got = linear.robustness(phi, fine_signals, fine)[:: k + 1]
+    same_inf = np.isinf(want) & (got == want)
+    assert (same_inf | np.isclose(got, want, rtol=1e-9, atol=1e-9)).all(), (
+        f"{phi}\n{got.tolist()}\n{want.tolist()}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Worked examples (docs/semantics.md, "Dense time, linear")
+# ---------------------------------------------------------------------------------------------
+
+
+def test_worked_example_the_issue_trace():
+    phi = parse("F[1,2](x > 0)")
+    x, t = [1.0, -1.0, 3.0, -2.0], [0.0, 5.0, 10.0, 15.0]
+    assert phi.robustness({"x": x}, t, interpolation="samples").tolist() == [-math.inf] * 4
+    assert phi.robustness({"x": x}, t, interpolation="previous").tolist() == [1.0, -1.0, 3.0, -math.inf]
+    got = phi.robustness({"x": x}, t, interpolation="linear")
+    np.testing.assert_allclose(got, [0.6, 0.6, 2.0, -math.inf])
+
+
+def test_worked_example_crossing_operands():
+    # x rises through 0 while y falls: x > 0 & y > 0 peaks at 0 where they cross (t = 1).
+    phi = parse("F[0,1](x > 0 & y > 0)")
+    signals, time = {"x": [-1.0, 1.0, -1.0], "y": [1.0, -1.0, 1.0]}, [0.0, 2.0, 4.0]
+    assert phi.robustness(signals, time).tolist() == [-1.0, -1.0, -1.0]
+    assert phi.robustness(signals, time, interpolation="previous").tolist() == [-1.0, -1.0, -1.0]
+    assert phi.robustness(signals, time, interpolation="linear").tolist() == [0.0, 0.0, -1.0]
+    b, rho = linear.robustness(phi, signals, time, breakpoints=True)
+    assert b.tolist() == [0.0, 1.0, 1.5, 2.0, 3.0, 4.0]
+    assert rho.tolist() == [0.0, 0.0, -0.5, 0.0, 0.0, -1.0]
+
+
+def test_worked_example_window_inside_a_segment():
+    # G[0.5,1.5] at t = 0 reads x on [0.5, 1.5]: x(0.5) = 1, x(1) = 2, x(1.5) = 1.
+    phi = parse("G[0.5,1.5](x > 0)")
+    b, rho = linear.robustness(phi, {"x": [0.0, 2.0, 0.0, 4.0]}, [0.0, 1.0, 2.0, 3.0], breakpoints=True)
+    assert b.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+    assert rho.tolist() == [1.0, 0.0, 0.0, 0.0, 2.0, 4.0, math.inf]
+
+
+def test_worked_example_until():
+    # p U[0,2] q at t = 0: q > 0 only near s = 2 while p falls; min(q(s), inf p) peaks where
+    # q(s) = -2 + 3 (s - 1) meets p(s) = 2 - 1.5 (s - 1), at s = 17/9, value 2/3.
+    phi = parse("(x > 0) U[0,2] (y > 0)")
+    signals = {"x": [1.0, 2.0, 0.5, 3.0], "y": [-1.0, -2.0, 1.0, -1.0]}
+    b, rho = linear.robustness(phi, signals, [0.0, 1.0, 2.0, 3.0], breakpoints=True)
+    np.testing.assert_allclose(b, [0.0, 1.0, 17 / 9, 2.0, 19 / 9, 2.5, 3.0])  # 2.5: a zero
+    np.testing.assert_allclose(rho, [2 / 3, 2 / 3, 2 / 3, 0.5, 7 / 9, 0.0, -1.0], atol=1e-15)
+
+
+def test_zero_crossings_are_breakpoints():
+    b, rho = linear.robustness(parse("x > 0"), {"x": [1.0, -3.0]}, [0.0, 2.0], breakpoints=True)
+    assert b.tolist() == [0.0, 0.5, 2.0] and rho.tolist() == [1.0, 0.0, -3.0]
+    b, rho = linear.robustness(parse("abs(x) <= 1"), {"x": [-2.0, 2.0]}, [0.0, 4.0], breakpoints=True)
+    assert b.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0] and rho.tolist() == [-1.0, 0.0, 1.0, 0.0, -1.0]
+
+
+def test_batched_rows_share_breakpoints():
+    phi = parse("G[0,0.7](x > y)")
+    x = np.array([[1.0, 2.0, 0.5, 3.0], [0.0, -1.0, 1.0, 1.0]])
+    t = np.array([0.0, 0.5, 1.0, 2.0])
+    got = linear.robustness(phi, {"x": x, "y": [0.5, 0.0, 0.0, 1.0]}, t)
+    assert got.shape == (2, 4)
+    for row in range(2):
+        np.testing.assert_array_equal(
+            got[row], linear.robustness(phi, {"x": x[row], "y": [0.5, 0.0, 0.0, 1.0]}, t))
+
+
+def test_one_sample_and_constants():
+    assert linear.robustness(parse("G[0,1](x > 0) & true"), {"x": [2.0]}, [0.0]).tolist() == [2.0]
+    assert linear.robustness(parse("F[1,2](x > 0)"), {"x": [2.0]}, [3.0]).tolist() == [-math.inf]
+    got = linear.robustness(parse("2 * x - 3 / 2 + sqrt(4) > min(x, 1)"), {"x": [0.0, 1.0]}, [0.0, 1.0])
+    assert got.tolist() == [0.5, 1.5]
+
+
+# ---------------------------------------------------------------------------------------------
+# Refusals and entry points
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text", ["x * y > 0", "sqrt(abs(x)) > 1", "x / y > 0", "exp(x) > 1",
+                                  "pow(x, 2) > 1", "G[0,1](1 / (x + 1) > 0)"])
+def test_curved_expressions_are_refused(text):
+    with pytest.raises(STLError, match="not piecewise linear"):
+        parse(text).robustness({"x": [1.0, 2.0], "y": [1.0, 2.0]}, [0.0, 1.0], interpolation="linear")
+
+
+def test_sample_operators_are_refused():
+    with pytest.raises(STLError, match="counts samples"):
+        linear.robustness(parse("next(x > 0)"), {"x": [1.0, 2.0]}, [0.0, 1.0])
+
+
+def test_torch_and_online_refuse_linear():
+    import torch
+
+    from stl.online import Monitor
+
+    phi = parse("x > 0")
+    with pytest.raises(STLError, match="NumPy backend only"):
+        phi.robustness({"x": torch.tensor([1.0, 2.0])}, [0.0, 1.0], interpolation="linear")
+    with pytest.raises(STLError, match="'linear'"):
+        Monitor(phi, interpolation="linear")
+
+
+def test_entry_points(tmp_path, capsys):
+    from stl import parse_spec
+    from stl.cli import main
+
+    x, t = [1.0, -1.0, 3.0, -2.0], [0.0, 5.0, 10.0, 15.0]
+    spec = parse_spec("require r: F[1,2](x > 0)")
+    np.testing.assert_allclose(spec.robustness({"x": x}, t, interpolation="linear")["r"], [0.6, 0.6, 2.0, -math.inf])
+    csv = tmp_path / "t.csv"
+    csv.write_text("time,x,y\n0,-1,1\n2,1,-1\n4,-1,1\n")
+    assert main(["check", "F[0,1](x > 0 & y > 0)", str(csv), "--interpolation", "previous"]) == 1
+    assert main(["check", "F[0,1](x > 0 & y > 0)", str(csv), "--interpolation", "linear"]) == 0
+    capsys.readouterr()
+    assert main(["check", "x * y > 0", str(csv), "--interpolation", "linear"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not piecewise linear" in err[0], err
+
+
+# ---------------------------------------------------------------------------------------------
+# stlrom's LINEAR interpolation
+# ---------------------------------------------------------------------------------------------
+
+
+def _stlrom_linear(phi, signals, time):
+    try:
+        peer = P.stlrom_robustness(phi, signals, time, interpol="LINEAR")
+    except P.PeerUnsupported:
+        assume(False)
+    return peer
+
+
+# stlrom's expressions: affine ones (it interpolates an expression's sample values, which is
+# exact for those only: see test_stlrom_interpolates_expressions_not_signals).
+_affine = st.recursive(
+    st.one_of(st.builds(S.Var, st.sampled_from(["x", "y"])),
+              st.builds(S.Const, st.sampled_from([0.0, 0.5, -1.0, 2.0]))),
+    lambda inner: st.one_of(
+        st.builds(S.BinOp, st.sampled_from(["+", "-"]), inner, inner),
+        st.builds(lambda c, e: S.BinOp("*", S.Const(c), e), st.sampled_from([2.0, -0.5]), inner),
+        st.builds(S.Neg, inner)),
+    max_leaves=3,
+)
+_future = st.recursive(
+    st.builds(S.Compare, st.sampled_from(["<", ">=", "==", "!="]), _affine, _affine),
+    lambda inner: st.one_of(
+        st.builds(S.Not, inner), st.builds(S.And, inner, inner), st.builds(S.Or, inner, inner),
+        st.builds(S.Implies, inner, inner),
+        st.builds(S.Always, inner, intervals(allow_unbounded=False)),
+        st.builds(S.Eventually, inner, intervals(allow_unbounded=False))),
+    max_leaves=4,
+)
+# At least one window, so that the interpolation matters.
+_windowed = st.builds(lambda op, f, iv: op(f, iv), st.sampled_from([S.Always, S.Eventually]),
+                      _future, intervals(allow_unbounded=False))
+
+
+@st.composite
+def _rough_traces(draw, min_len: int = 10, max_len: int = 40):
+    """Values and time steps off any grid (two decimals, steps 0.1 to 1): window ends fall
+    between samples, where the interpolation matters."""
+    n = draw(st.integers(min_len, max_len))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    signals = {k: np.round(rng.normal(size=n) * 2, 2) for k in ("x", "y")}
+    return signals, np.round(np.cumsum(rng.uniform(0.1, 1.0, size=n)), 3)
+
+
+@needs_stlrom
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_windowed, _rough_traces())
+def test_stlrom_linear_matches_where_windows_are_inside(phi, trace):
+    """stlrom's piecewise-linear robustness equals ours at the samples whose every window lies
+    inside ``[t_0, t_last)`` (its end-of-trace conventions, docs/peers.md, differ outside)."""
+    signals, time = trace
+    peer = _stlrom_linear(phi, signals, time)
+    mask = P.interior_mask(phi, time, open_end=True) & ~np.isnan(peer)
+    ours = linear.robustness(phi, signals, time)
+    np.testing.assert_allclose(ours[mask], peer[mask], rtol=1e-9, atol=1e-9,
+                               err_msg=P.to_stlrom(phi, span=float(time[-1] - time[0])))
+
+
+@needs_stlrom
+def test_stlrom_linear_differs_from_previous_and_agrees_with_ours():
+    # docs/peers.md: F[0,1](x > 0 & y > 0) on crossing lines is 0 (both are 0 at t + 0.5).
+    phi = parse("F[0,1](x > 0 & y > 0)")
+    signals, time = {"x": [1.0, -1.0, 1.0, -1.0], "y": [-1.0, 1.0, -1.0, 1.0]}, np.arange(4.0)
+    peer = P.stlrom_robustness(phi, signals, time, interpol="LINEAR")
+    held = P.stlrom_robustness(phi, signals, time, interpol="PREVIOUS")
+    ours = linear.robustness(phi, signals, time)
+    assert peer[:2].tolist() == ours[:2].tolist() == [0.0, 0.0]
+    assert held[:2].tolist() == [-1.0, -1.0]
+
+
+@needs_stlrom
+def test_stlrom_interpolates_expressions_not_signals():
+    """stlrom evaluates an expression at the samples it holds and interpolates the result, so
+    between samples ``abs(x)`` is the line from ``|x[k]|`` to ``|x[k+1]|``; ours is ``|x(t)|``.
+    (stlrom also samples its operands where a window's horizon starts, so ``F[0.5,2.5]`` sees
+    ``|x(0.5)|``: its value depends on the windows above.)"""
+    signals, time = {"x": [-1.0, 1.0, 1.0, 1.0]}, np.array([0.0, 2.0, 4.0, 6.0])
+    phi = parse("F[0,2](abs(x) < 2)")
+    assert linear.robustness(phi, signals, time)[0] == 2.0  # x(1) = 0
+    assert P.stlrom_robustness(phi, signals, time, interpol="LINEAR")[0] == 1.0
+    shifted = parse("F[0.5,2.5](abs(x) < 2)")
+    assert linear.robustness(shifted, signals, time)[0] == 2.0
+    assert P.stlrom_robustness(shifted, signals, time, interpol="LINEAR")[0] == 1.5  # |x(0.5)|
+
+
+# Temporal-free operands: the only untils stlrom 0.3.0 evaluates without crashing (docs/peers.md).
+_boolean = st.recursive(
+    st.builds(S.Compare, st.sampled_from(["<", ">="]), _affine, _affine),
+    lambda inner: st.one_of(st.builds(S.Not, inner), st.builds(S.And, inner, inner),
+                            st.builds(S.Or, inner, inner)),
+    max_leaves=3,
+)
+
+
+@needs_stlrom
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_boolean, _boolean, st.sampled_from([0.0, 0.5, 1.0, 2.0]),
+       st.sampled_from([0.0, 0.5, 1.5, 3.0]), _rough_traces())
+def test_stlrom_linear_until_matches(left, right, lo, width, trace):
+    """Dense until on piecewise-linear operands (their running inf meets the right operand
+    between samples): stlrom's segment sweep and ours agree."""
+    signals, time = trace
+    phi = S.Until(left, right, S.Interval(lo, lo + width))
+    peer = _stlrom_linear(phi, signals, time)
+    mask = P.interior_mask(phi, time, open_end=True) & ~np.isnan(peer)
+    ours = linear.robustness(phi, signals, time)
+    np.testing.assert_allclose(ours[mask], peer[mask], rtol=1e-9, atol=1e-9, err_msg=str(phi))
