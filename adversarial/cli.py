@@ -169,8 +169,9 @@ def _print_table(report: dict[str, Any]) -> None:
           f"undetermined {cert['undetermined']}")
     for f in report["falsification"]:
         if f["environment"] == "attacker":
+            on = f" (on {', '.join(f['requirements'])})" if f.get("requirements") else ""
             print(f"attacker falsifies {f['controller']} on {f['falsified_fraction']:.1%} "
-                  f"of {f['lost_states']} lost states")
+                  f"of {f['lost_states']} lost states{on}")
 
 
 def _print_score(run_dir: Path) -> None:

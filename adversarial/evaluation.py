@@ -96,7 +96,9 @@ class Evaluation:
             "robustness_mean", "robustness_min"}`` dicts.
         certification: counts ``{"viable", "lost", "undetermined"}``.
         codes: ``[N]`` certification code of each test state.
-        falsification: ``{"controller", "environment", "lost_states", "falsified_fraction"}``.
+        falsification: ``{"controller", "environment", "lost_states", "requirements",
+            "falsified_fraction"}``: the share of the lost states where the environment violates
+            one of ``requirements`` (the certified ones).
         scenarios: per controller, the test states against the attacker that tell it apart
             from the other controllers (see :func:`evaluate`): ``{"controller", "rank",
             "state_index", "robustness", "violated", "requirements", "why", "best_other",
@@ -107,6 +109,9 @@ class Evaluation:
         controllers, environments: names, in report order.
         spec: the spec evaluated (thresholds for the plots).
         reported: names of the plugin's :meth:`System.report_requirements` (rows only).
+        certified: names of the spec's requirements the certificate speaks about
+            (:meth:`System.certified_requirements`; empty: all of them); falsification counts
+            their violations, and so does the sweep score.
     """
 
     rows: list[dict[str, Any]]
@@ -121,6 +126,11 @@ class Evaluation:
     environments: list[str] = field(default_factory=list)
     spec: Any = None
     reported: list[str] = field(default_factory=list)
+    certified: list[str] = field(default_factory=list)
+
+    def certified_scores(self, pair: PairResult) -> dict[str, np.ndarray]:
+        """``pair``'s robustness per requirement, restricted to :attr:`certified`."""
+        return {k: v for k, v in pair.robustness.items() if not self.certified or k in self.certified}
 
 
 def satisfied(rho: np.ndarray) -> np.ndarray:
@@ -269,6 +279,7 @@ def evaluate(
                 system, spec, target, attacker, config, config.eval_attacker_steps,
                 seed=config.test_seed + 7, name=cname)))
 
+    certified = _certified_requirements(system, spec)
     reported = system.report_requirements(spec)
     if reported is not None:
         clash = sorted(set(reported.names) & set(spec.names))
@@ -299,13 +310,30 @@ def evaluate(
                     system, reported, run.states, f"in evaluation ({cname} against {ename})").items()}
             rows += _rows(cname, ename, {**scores, **extra}, sets)
             if lost.any():
-                violated = np.stack([~satisfied(v) for v in scores.values()]).any(axis=0)
+                violated = np.stack([~satisfied(scores[k]) for k in certified]).any(axis=0)
                 falsification.append({"controller": cname, "environment": ename,
-                                      "lost_states": int(lost.sum()),
+                                      "lost_states": int(lost.sum()), "requirements": certified,
                                       "falsified_fraction": float(violated[lost].mean())})
 
     scenarios = _rank_scenarios(pairs, list(controllers), config.n_scenarios)
     time = (torch.arange(config.H_test + 1, dtype=torch.float64) * system.dt).numpy()
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec,
-                      list(reported.names) if reported is not None else [])
+                      list(reported.names) if reported is not None else [],
+                      [] if certified == list(spec.names) else certified)
+
+
+def _certified_requirements(system: System, spec: Any) -> list[str]:
+    """The checked names of :meth:`System.certified_requirements` (all of ``spec``'s if ``None``)."""
+    names = system.certified_requirements(spec)
+    if names is None:
+        return list(spec.names)
+    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+        raise PluginError(f"plugin '{system.name}': certified_requirements() must return requirement "
+                          f"names (a tuple of str) or None, got {names!r}")
+    unknown = sorted(set(names) - set(spec.names))
+    if unknown or not names:
+        raise PluginError(f"plugin '{system.name}': certified_requirements() names "
+                          f"{', '.join(unknown) or 'no requirement'}; the spec has "
+                          f"{', '.join(spec.names)}")
+    return [n for n in spec.names if n in names]

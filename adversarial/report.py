@@ -9,7 +9,8 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
      "evaluation": [{"controller", "environment", "test_set", "requirement",
                      "satisfied_fraction", "robustness_mean", "robustness_min"}, ...],
      "certification": {"viable": int, "lost": int, "undetermined": int},
-     "falsification": [{"controller", "environment", "lost_states", "falsified_fraction"}, ...],
+     "falsification": [{"controller", "environment", "lost_states", "requirements",
+                        "falsified_fraction"}, ...],
      "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
                     "requirements": {name: robustness}, "why", "best_other",
                     "best_other_robustness", "file"}, ...],
@@ -277,7 +278,9 @@ def _markdown(report: Mapping[str, Any]) -> str:
                    f"| {_fmt(r['robustness_min'])} |")
     if report["falsification"]:
         out += ["", "## Falsification on lost states", "",
-                "Share of the lost test states in which the environment violates a requirement.", "",
+                "Share of the lost test states in which the environment violates a requirement "
+                "the certificate covers"
+                + _covered(report["falsification"][0].get("requirements")) + ".", "",
                 "| controller | environment | lost states | falsified |", "|---|---|---:|---:|"]
         for r in report["falsification"]:
             out.append(f"| {r['controller']} | {r['environment']} | {r['lost_states']} "
@@ -302,6 +305,10 @@ def _markdown(report: Mapping[str, Any]) -> str:
                        f"{s.get('why', '')} | {other} | {s['file']} |")
     out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in report["plots"]]
     return "\n".join(out) + "\n"
+
+
+def _covered(names: Any) -> str:
+    return f" ({', '.join(f'`{n}`' for n in names)})" if names else ""
 
 
 def _fmt(x: Any) -> str:

@@ -9,6 +9,10 @@ A sweep ranks configurations by this score; ``advtrain`` writes it to ``score.js
 * **Satisfied.** A rollout satisfies the spec when every requirement holds over the whole test
   trajectory (``G(requirement)`` at time 0 is ``>= 0`` for each of them:
   :func:`~adversarial.evaluation.satisfied`, the verdict of the report and of ``stl check``).
+  "Every requirement" is every one the certificate speaks about
+  (:meth:`System.certified_requirements`, all by default): where the certificate covers part of
+  the spec, "not lost" says nothing about the rest, which may be lost everywhere (an energy
+  budget behind a leader at full throttle); the rest still weighs in the tie-break.
 * **Worst.** The defender's satisfied fraction on those states against every environment of the
   evaluation (the trained attacker, adapted to the defender when ``eval_attacker_steps > 0``,
   and every scripted environment); the score is the minimum over the environments.
@@ -118,7 +122,7 @@ def score_evaluation(evaluation: Evaluation) -> Score:
     rates = {}
     for env in evaluation.environments:
         pair = evaluation.pairs[DEFENDER, env]
-        ok_all = np.stack([satisfied(r) for r in pair.robustness.values()]).all(axis=0)
+        ok_all = np.stack([satisfied(r) for r in evaluation.certified_scores(pair).values()]).all(axis=0)
         rates[env] = float(1.0 - ok_all.mean())
         if n == 0:
             continue

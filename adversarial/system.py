@@ -393,10 +393,24 @@ class System(abc.ABC):
         """Per test state ``[N, S]``: VIABLE, LOST or UNDETERMINED (int64 ``[N]``) over ``steps``.
 
         VIABLE: a defender strategy exists that keeps every requirement against every admissible
-        environment; LOST: some fixed environment behaviour defeats every defender. The default
-        certifies nothing (all UNDETERMINED).
+        environment; LOST: some fixed environment behaviour defeats every defender. "Every
+        requirement" means those of :meth:`certified_requirements`. The default certifies
+        nothing (all UNDETERMINED).
         """
         return torch.full((initial.shape[0],), Verdict.UNDETERMINED, dtype=torch.int64)
+
+    def certified_requirements(self, spec: Any) -> tuple[str, ...] | None:
+        """Names of ``spec``'s requirements that :meth:`certify` speaks about (``None``: all of
+        them, the default).
+
+        A plugin whose certificate proves something about part of the spec only (e.g. a gap kept
+        in a band, but not an energy budget that no safe follower keeps behind a leader at full
+        throttle) names that part here. Evaluation then counts a lost state as *falsified* when
+        one of these requirements is violated, and the sweep score
+        (:func:`adversarial.score.score_evaluation`) counts satisfaction of these requirements;
+        the others are still evaluated, reported and weighted in the tie-break.
+        """
+        return None
 
     def report_requirements(self, spec: Any) -> Any:
         """Extra requirements the report scores besides ``spec``'s, e.g. one per part of the

@@ -263,6 +263,23 @@ class PlatoonEnergy(GapFollowing, System):
         codes, _ = self._certify(initial, steps)
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
 
+    def certified_requirements(self, spec: Any) -> tuple[str, ...] | None:
+        """The certificate is about the gap band only: ``("distance",)`` where the spec has that
+        requirement (all of them otherwise).
+
+        The energy budget cannot be: behind a leader at full motor torque every follower that
+        keeps the gap spends more than ``e_max``, so "lost on energy" holds almost everywhere
+        and would make every lost state "falsified" and every score 0 (docs/platoon-energy.md).
+
+        Example:
+            >>> from pathlib import Path
+            >>> from stl import parse_spec
+            >>> spec = parse_spec(Path("specs/platoon-energy.stl").read_text())
+            >>> spec.names, PlatoonEnergy().certified_requirements(spec)
+            (('distance', 'energy'), ('distance',))
+        """
+        return ("distance",) if "distance" in spec.names else None
+
     def certificate_controller(self, initial: torch.Tensor, steps: int) -> TorqueLagFollower:
         """The follower strategy behind the VIABLE certificates for the batch ``initial [N, 8]``."""
         _, (pedal, prefix) = self._certify(initial, steps)

@@ -9,6 +9,7 @@ import pytest
 
 from adversarial.errors import PluginError
 from adversarial.evaluation import ATTACKER, DEFENDER, evaluate
+from adversarial.system import Verdict
 from adversarial.training import Trainer
 
 ROW_KEYS = {"controller", "environment", "test_set", "requirement", "satisfied_fraction",
@@ -146,3 +147,31 @@ def test_scenarios_tell_controllers_apart():
     assert [s["state_index"] for s in b] == [0, 3, 2, 4]  # b fails nothing a saves: by margin
     alone = _rank_scenarios({("a", ATTACKER): pairs["a", ATTACKER]}, ["a"], 2)
     assert [s["state_index"] for s in alone] == [4, 0] and alone[0]["best_other"] is None
+
+
+def test_certified_requirements_choose_what_falsifies_and_scores(toy, toy_spec, fast_config,
+                                                                 monkeypatch):
+    """A certificate about part of the spec: falsification on lost states and the score count
+    violations of that part only; the rows and pairs still hold every requirement."""
+    from adversarial.score import score_evaluation
+
+    trainer = Trainer(toy, toy_spec, fast_config())
+    trainer.train()
+    base = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    assert base.certified == [] and base.falsification[0]["requirements"] == ["position", "speed"]
+    monkeypatch.setattr(toy, "certified_requirements", lambda spec: ("speed",), raising=False)
+    ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    assert ev.certified == ["speed"] and ev.rows == base.rows
+    lost = ev.codes == Verdict.LOST
+    assert lost.any() and ev.falsification
+    for f in ev.falsification:
+        rho = ev.pairs[f["controller"], f["environment"]].robustness["speed"]
+        assert f["requirements"] == ["speed"]
+        assert f["falsified_fraction"] == pytest.approx((rho[lost] < 0).mean())
+    keep = ev.codes != Verdict.LOST
+    worst = min((ev.pairs[DEFENDER, e].robustness["speed"][keep] >= 0).mean() for e in ev.environments)
+    assert score_evaluation(ev).value == pytest.approx(worst)
+    for bad in (("nope",), (), "speed", (1,)):
+        monkeypatch.setattr(toy, "certified_requirements", lambda spec, bad=bad: bad, raising=False)
+        with pytest.raises(PluginError, match="certified_requirements"):
+            evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
