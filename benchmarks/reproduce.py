@@ -28,6 +28,8 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+from stl._output import atomic_write_text
+
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
 
@@ -41,6 +43,19 @@ PAPER_ITERATIONS = {"cartpole": 500, "platoon-energy": 1000}
 FIGURE_SCRIPTS = {
     "cartpole": ("benchmarks/cartpole_figures.py", "cartpole"),
     "platoon-energy": ("examples/platoon_energy_study.py", "platoon-energy"),
+}
+
+# Per plugin, a study that runs on every seed's run and whose JSON is summarised over the seeds:
+# (script, its JSON under the run directory). The energy study's kWh per 100 km per controller
+# and leader (examples/platoon_energy_study.py writes it; FIGURE_SCRIPTS draws the seed run's).
+SEED_STUDIES = {"platoon-energy": ("examples/platoon_energy_study.py", "energy/energy.json")}
+
+# The figures the README shows, per plugin (files this script writes under figures/).
+README_FIGURES = {
+    "platoon": ["platoon-trajectory.png"],
+    "cartpole": ["cartpole/fixed_env.png"],
+    "platoon-energy": ["platoon-energy/fig3.png", "platoon-energy/fig8.png"],
+    "platoon-n": ["platoon-n-trajectory.png"],
 }
 
 # The paper's seven figures, in the order of its source (Figs. 2-8 of the published paper, whose
@@ -155,6 +170,102 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
     return lines
 
 
+def seed_studies(plugin: str, out: Path) -> list[str]:
+    """Run the plugin's :data:`SEED_STUDIES` script on every seed's run; its summary table."""
+    if plugin not in SEED_STUDIES:
+        return []
+    script, rel = SEED_STUDIES[plugin]
+    records = {}
+    for config in sorted(out.glob("trials/*/config.json")):
+        run = config.parent
+        if not (run / "report.json").is_file():
+            continue
+        seed = json.loads(config.read_text()).get("seed")
+        if not (run / rel).is_file():
+            cmd = [sys.executable, str(ROOT / script), str(run), "--out", str(run / Path(rel).parent)]
+            print("$", " ".join(cmd[1:]), flush=True)
+            if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode != 0:
+                continue
+        records[seed] = json.loads((run / rel).read_text())
+    return energy_table(records)
+
+
+def energy_table(records: dict[int, dict]) -> list[str]:
+    """kWh per 100 km on the viable states, per controller and leader: the mean over the seeds'
+    runs and their range (the defender differs per seed; the baselines do not, except through
+    the test states, which are the same)."""
+    if not records:
+        return []
+    seeds = sorted(records)
+    first = records[seeds[0]]["energy"]
+    leaders = list(next(iter(first.values())))
+    lines = [f"Energy on the viable test states (`{SEED_STUDIES['platoon-energy'][0]} RUN` on each "
+             f"seed's run, seeds {', '.join(map(str, seeds))}): kWh per 100 km, net of "
+             "regeneration, mean over the seeds (range); the distance requirement's satisfied "
+             "fraction in the same rollouts is in the study's tables above.", "",
+             "| controller | " + " | ".join(leaders) + " |", "|---|" + "---:|" * len(leaders)]
+    for ctrl in first:
+        cells = []
+        for leader in leaders:
+            vals = [records[k]["energy"].get(ctrl, {}).get(leader, {}).get("kwh_per_100km")
+                    for k in seeds]
+            vals = [v for v in vals if v is not None and v == v]
+            if not vals:
+                cells.append("-")
+            elif max(vals) - min(vals) < 0.05:
+                cells.append(f"{sum(vals) / len(vals):.1f}")
+            else:
+                cells.append(f"{sum(vals) / len(vals):.1f} ({min(vals):.1f} to {max(vals):.1f})")
+        lines.append(f"| {ctrl} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def glance(plugin: str, out: Path) -> list[str]:
+    """README rows: per requirement, the defender's worst mean satisfied fraction over the
+    environments against the best baseline's, on the states not certified lost."""
+    from adversarial.evaluation import DEFENDER
+
+    result = json.loads((out / "study.json").read_text())
+    rows = result["rows"]
+    sets = {r["test_set"] for r in rows}
+    test_set = "not lost" if "not lost" in sets else "all"
+    worst: dict[tuple[str, str], float] = {}
+    for r in rows:
+        if r["test_set"] == test_set and r["mean"] is not None:
+            key = (r["requirement"], r["controller"])
+            worst[key] = min(worst.get(key, 1.0), r["mean"])
+    lines = []
+    for req in dict.fromkeys(r for r, _ in worst):
+        ours = worst.get((req, DEFENDER), float("nan"))
+        others = {c: v for (q, c), v in worst.items() if q == req and c != DEFENDER}
+        best = max(others, key=others.__getitem__, default="")
+        theirs = others.get(best, float("nan"))
+        verdict = ("tie" if abs(ours - theirs) < 0.005 else "better" if ours > theirs else "worse")
+        lines.append(f"| {plugin} | {req} | {len(result['seeds'])} | {ours:.3f} | "
+                     f"{theirs:.3f} ({best}) | {verdict} |")
+    return lines
+
+
+def write_readme(rows: list[str], plugins: list[str], path: Path, results: Path,
+                 args: argparse.Namespace) -> None:
+    """The README's generated block: the at-a-glance table and the figures this run wrote."""
+    figures = results.parent / "figures"
+    rel = os.path.relpath(figures, path.parent)
+    lines = [BEGIN, "", f"Generated by `make reproduce` (`python benchmarks/reproduce.py --seeds "
+             f"{args.seeds}`) on {time.strftime('%Y-%m-%d')}; every table and figure, with the "
+             f"commands: [{os.path.relpath(results, path.parent)}]"
+             f"({os.path.relpath(results, path.parent)}). Worst mean satisfied fraction over the "
+             "adapted attacker and every scripted environment, on the test states not certified "
+             "lost, per requirement: the defender against the best baseline.", "",
+             "| plugin | requirement | seeds | defender | best baseline | |",
+             "|---|---|---:|---:|---:|---|", *rows, ""]
+    for plugin in plugins:
+        for f in README_FIGURES.get(plugin, []):
+            if (figures / f).is_file():
+                lines.append(f"![{plugin}: {Path(f).stem}]({rel}/{f})")
+    _replace_block(path, "\n".join(lines + ["", END]))
+
+
 def paper_figures(figures: Path) -> list[str]:
     """The table mapping the paper's figures to the files this run of the studies wrote."""
     lines = ["### The paper's figures and ours", "",
@@ -188,7 +299,12 @@ def write_results(sections: list[str], path: Path, args: argparse.Namespace) -> 
               "interval] (minimum). The score is the defender's worst satisfied fraction on the "
               "states not certified lost (`docs/sweeps.md`). Training times were measured on a "
               "machine that other jobs shared, so they are upper bounds.", ""]
-    block = "\n".join(header + sections + [END])
+    _replace_block(path, "\n".join(header + sections + [END]))
+
+
+def _replace_block(path: Path, block: str) -> None:
+    """``path`` with the text between the markers replaced by ``block`` (written atomically);
+    a file without the markers gets the block after its title."""
     text = path.read_text() if path.exists() else "# Results\n"
     if BEGIN in text and END in text:
         before, rest = text.split(BEGIN, 1)
@@ -197,9 +313,7 @@ def write_results(sections: list[str], path: Path, args: argparse.Namespace) -> 
     else:
         title, _, body = text.partition("\n")
         text = f"{title}\n\n{block}\n{body}"
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    atomic_write_text(path, text)
 
 
 def main() -> int:
@@ -209,6 +323,8 @@ def main() -> int:
     p.add_argument("--plugins", help="comma-separated (default: every built-in plugin)")
     p.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
     p.add_argument("--results", default=str(ROOT / "docs" / "results.md"))
+    p.add_argument("--readme", default=str(ROOT / "README.md"),
+                   help="the README whose generated block gets the summary and figures")
     p.add_argument("--address", help="a Ray cluster to run on (default: a local Ray)")
     p.add_argument("--cpus-per-trial", type=float, default=1.0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -217,7 +333,7 @@ def main() -> int:
     p.add_argument("--write-only", action="store_true", help="only rewrite docs/results.md")
     args = p.parse_args()
     plugins = args.plugins.split(",") if args.plugins else builtin_plugins()
-    sections = []
+    sections, rows, done = [], [], []
     for plugin in plugins:
         out = Path(args.out) / plugin
         if args.write_only:
@@ -229,9 +345,13 @@ def main() -> int:
             print(f"{plugin}: no study in {out}; left out")
             continue
         sections += plugin_section(plugin, out, wall, args)
+        sections += seed_studies(plugin, out)
+        rows += glance(plugin, out)
+        done.append(plugin)
     sections += paper_figures(Path(args.results).parent / "figures")
     write_results(sections, Path(args.results), args)
-    print(f"wrote {args.results}")
+    write_readme(rows, done, Path(args.readme), Path(args.results), args)
+    print(f"wrote {args.results} and {args.readme}")
     return 0
 
 

@@ -93,9 +93,18 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def cell(s: dict[str, float], digits: int = 3) -> str:
-    """``mean [ci_low, ci_high] (min)`` of a summary."""
+    """``mean [ci_low, ci_high] (min)`` of a summary; the value alone when every seed gave it.
+
+    Example:
+        >>> cell({"n": 3, "mean": 0.9, "min": 0.8, "max": 1.0, "ci_low": 0.65, "ci_high": 1.0})
+        '0.900 [0.650, 1.000] (min 0.800)'
+        >>> cell({"n": 3, "mean": 1.0, "min": 1.0, "max": 1.0, "ci_low": 1.0, "ci_high": 1.0})
+        '1.000'
+    """
     if s["n"] == 0:
         return "-"
+    if s["n"] > 1 and s["min"] == s["max"]:
+        return _fmt(s["mean"], digits)
     ci = f" [{_fmt(s['ci_low'], digits)}, {_fmt(s['ci_high'], digits)}]" if s["n"] > 1 else ""
     return f"{_fmt(s['mean'], digits)}{ci} (min {_fmt(s['min'], digits)})"
 
@@ -108,7 +117,8 @@ def markdown(result: dict[str, Any], title: str, level: int = 1) -> str:
     k = len(result["seeds"])
     out = [f"{'#' * level} {title}", "",
            f"Over {k} seed{'s' if k != 1 else ''} ({', '.join(map(str, result['seeds']))}); "
-           "each cell: mean [95% confidence interval] (minimum) of the satisfied fraction.", "",
+           "each cell: mean [95% confidence interval] (minimum) of the satisfied fraction, or one "
+           "number where every seed gave it.", "",
            f"- score (worst satisfied fraction on the states not certified lost): "
            f"{cell(result['score'])}",
            f"- training time (s): {cell(result['train_seconds'], 1)}", ""]

@@ -47,3 +47,45 @@ def test_results_block_is_replaced_and_the_rest_kept(tmp_path):
     assert text.startswith("# Results\n\nhand-written intro") and text.endswith("after\n")
     r.write_results(["newer"], path, args)  # idempotent: one block
     assert path.read_text().count(r.BEGIN) == 1 and "newer" in path.read_text()
+
+
+def _row(controller, environment, test_set, mean, requirement="distance"):
+    return {"controller": controller, "environment": environment, "test_set": test_set,
+            "requirement": requirement, "n": 2, "mean": mean, "min": mean, "max": mean}
+
+
+def test_glance_compares_the_worst_environment_on_the_states_not_lost(tmp_path):
+    import json
+
+    r = _reproduce()
+    rows = [_row("defender", "attacker", "not lost", 0.972), _row("defender", "pulse", "not lost", 0.99),
+            _row("defender", "attacker", "all", 0.10),  # other test sets are not compared
+            _row("pid", "attacker", "not lost", 0.98), _row("pid", "pulse", "not lost", 0.96),
+            _row("cth", "attacker", "not lost", 0.975), _row("cth", "pulse", "not lost", 1.0)]
+    (tmp_path / "study.json").write_text(json.dumps({"seeds": [0, 1], "rows": rows}))
+    assert r.glance("toy", tmp_path) == ["| toy | distance | 2 | 0.972 | 0.975 (cth) | tie |"]
+    rows[0]["mean"] = 0.90
+    (tmp_path / "study.json").write_text(json.dumps({"seeds": [0, 1], "rows": rows}))
+    assert r.glance("toy", tmp_path)[0].endswith("| 0.900 | 0.975 (cth) | worse |")
+
+
+def test_energy_table_is_the_mean_and_range_over_seeds():
+    r = _reproduce()
+    rec = lambda d, p: {"energy": {"defender": {"pulse": {"kwh_per_100km": d}},  # noqa: E731
+                                   "pid_energy": {"pulse": {"kwh_per_100km": p}}}}
+    lines = r.energy_table({0: rec(12.0, 15.0), 1: rec(14.0, 15.0)})
+    assert "| defender | 13.0 (12.0 to 14.0) |" in lines and "| pid_energy | 15.0 |" in lines
+    assert r.energy_table({}) == []
+
+
+def test_readme_block_links_the_figures_that_exist(tmp_path):
+    r = _reproduce()
+    readme, results = tmp_path / "README.md", tmp_path / "docs" / "results.md"
+    (tmp_path / "docs" / "figures" / "platoon-energy").mkdir(parents=True)
+    (tmp_path / "docs" / "figures" / "platoon-energy" / "fig3.png").write_bytes(b"png")
+    readme.write_text(f"# x\n\n## Results\n\n{r.BEGIN}\nold\n{r.END}\n\nrest\n")
+    r.write_readme(["| p | d | 3 | 1.000 | 1.000 (pid) | tie |"], ["platoon-energy", "platoon"],
+                   readme, results, argparse.Namespace(seeds=3))
+    text = readme.read_text()
+    assert "old" not in text and text.endswith("rest\n") and "| p | d | 3 |" in text
+    assert "(docs/figures/platoon-energy/fig3.png)" in text and "fig8" not in text
