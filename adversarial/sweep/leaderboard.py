@@ -198,8 +198,21 @@ def best_toml(row: Row, keys: Sequence[str], out: Path) -> Path:
     return path
 
 
+def _measured(rows: Sequence[Row]) -> tuple[list[Row], list[float], str]:
+    """The finished trials, the number the influence is about, and its name: the score, or the
+    tie-break when every finished trial has the same score (a saturated score, e.g. 1.000
+    everywhere, says nothing about the hyperparameters, and the tie-break is what ranks them)."""
+    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    if len({r.score for r in done}) == 1 and len(done) > 1:
+        done = [r for r in done if not math.isnan(r.tiebreak)]
+        return done, [r.tiebreak for r in done], f"tie-break (every score {done[0].score:.3f})" \
+            if done else "tie-break"
+    return done, [r.score for r in done], "score"
+
+
 def influence(rows: Sequence[Row], dims: Sequence[Dimension]) -> list[tuple[Dimension, float]]:
-    """Each searched dimension's influence on the score of the finished trials, largest first.
+    """Each searched dimension's influence on the score of the finished trials, largest first
+    (on the tie-break when every finished trial has the same score).
 
     Ranges: the absolute Spearman rank correlation with the score; choices and grids: the
     correlation ratio (the share of the score's spread explained by the choice, square-rooted).
@@ -208,11 +221,11 @@ def influence(rows: Sequence[Row], dims: Sequence[Dimension]) -> list[tuple[Dime
     import numpy as np
     import pandas as pd
 
-    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    done, measured, _ = _measured(rows)
     out = []
     for dim in dims:
         values = [r.params.get(dim.key) for r in done]
-        scores = pd.Series([r.score for r in done], dtype=float)
+        scores = pd.Series(measured, dtype=float)
         if len(done) < 2 or len({setting_text(v) for v in values}) < 2 or scores.std() == 0:
             continue
         if dim.kind in ("range", "log_range"):
@@ -237,13 +250,13 @@ def plot_influence(rows: Sequence[Row], ranked: Sequence[tuple[Dimension, float]
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    done, measured, name = _measured(rows)
     chosen = ranked[:top]
     fig = Figure(figsize=(4.2 * len(chosen), 3.8))
     axes = fig.subplots(1, len(chosen), squeeze=False)[0]
     for ax, (dim, strength) in zip(axes, chosen):
         values = [r.params.get(dim.key) for r in done]
-        scores = [r.score for r in done]
+        scores = measured
         if dim.kind in ("range", "log_range"):
             ax.scatter(values, scores, s=18)
             if dim.kind == "log_range":
@@ -255,8 +268,8 @@ def plot_influence(rows: Sequence[Row], ranked: Sequence[tuple[Dimension, float]
             ax.set_xticks(range(len(labels)), labels, rotation=30, fontsize=8)
         ax.set_xlabel(dim.key)
         ax.set_title(f"influence {strength:.2f}", fontsize=9)
-        ax.set_ylabel("score")
-    fig.suptitle("sweep score against the most influential hyperparameters")
+        ax.set_ylabel(name)
+    fig.suptitle(f"sweep {name} against the most influential hyperparameters")
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix.lstrip("."), dpi=110,
                                                bbox_inches="tight"))
