@@ -199,20 +199,31 @@ def best_toml(row: Row, keys: Sequence[str], out: Path) -> Path:
 
 
 def _measured(rows: Sequence[Row]) -> tuple[list[Row], list[float], str]:
-    """The finished trials, the number the influence is about, and its name: the score, or the
-    tie-break when every finished trial has the same score (a saturated score, e.g. 1.000
-    everywhere, says nothing about the hyperparameters, and the tie-break is what ranks them)."""
+    """The finished trials, the number the influence is about, and its name.
+
+    The score, unless it saturates (half of the finished trials or more share one score, e.g.
+    1.000): a saturated score says little about the hyperparameters, so then the number is the
+    trial's place in the leaderboard's order (score, then tie-break), as a fraction from 0
+    (last) to 1 (first).
+    """
     done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
-    if len({r.score for r in done}) == 1 and len(done) > 1:
-        done = [r for r in done if not math.isnan(r.tiebreak)]
-        return done, [r.tiebreak for r in done], f"tie-break (every score {done[0].score:.3f})" \
-            if done else "tie-break"
-    return done, [r.score for r in done], "score"
+    scores = [r.score for r in done]
+    if len(done) < 2 or max(scores.count(v) for v in scores) * 2 < len(done):
+        return done, scores, "score"
+    order = sorted(range(len(done)), key=lambda i: (done[i].score, _finite(done[i].tiebreak)))
+    place = [0.0] * len(done)
+    for k, i in enumerate(order):
+        place[i] = k / (len(done) - 1)
+    return done, place, "place (score, then tie-break)"
+
+
+def _finite(x: float) -> float:
+    return -math.inf if math.isnan(x) else x
 
 
 def influence(rows: Sequence[Row], dims: Sequence[Dimension]) -> list[tuple[Dimension, float]]:
     """Each searched dimension's influence on the score of the finished trials, largest first
-    (on the tie-break when every finished trial has the same score).
+    (on the leaderboard place when the score saturates).
 
     Ranges: the absolute Spearman rank correlation with the score; choices and grids: the
     correlation ratio (the share of the score's spread explained by the choice, square-rooted).

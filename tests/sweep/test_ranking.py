@@ -49,7 +49,7 @@ def test_weak_attackers_rank_after_every_trial_with_a_strong_one():
     assert [r.attacker for r in rows] == ["weak", "ok", "", "", "weak", "ok"]
 
 
-def test_influence_falls_back_to_the_tiebreak_when_every_score_is_equal(tmp_path):
+def test_influence_falls_back_to_the_leaderboard_place_when_the_score_saturates(tmp_path):
     from adversarial.sweep.leaderboard import influence, plot_influence
 
     space = parse_space({"space": {"lr_defender": {"log_range": [1e-4, 1e-2]},
@@ -58,12 +58,13 @@ def test_influence_falls_back_to_the_tiebreak_when_every_score_is_equal(tmp_path
         return Row(trial=f"t{i}", status=DONE, score=score, tiebreak=tiebreak,
                    environment="attacker", iterations=1, train_seconds=1.0,
                    params={"lr_defender": lr, "batch_size": batch}, run_dir=Path("."))
-    # every score 1.0: the tie-break follows lr exactly and ignores the batch size
-    rows = [row(i, 1.0, 0.01 * i, 1e-4 * (i + 1), (32, 64)[i % 2]) for i in range(6)]
+    # most scores 1.0: the place (score, then tie-break) follows lr exactly, not the batch size
+    rows = [row(i, 1.0 if i else 0.99, 0.01 * i, 1e-4 * (i + 1), (32, 64)[i % 2]) for i in range(6)]
     ranked = dict((d.key, s) for d, s in influence(rows, space.dimensions))
     assert math.isclose(ranked["lr_defender"], 1.0) and ranked["batch_size"] < 0.5
     assert plot_influence(rows, influence(rows, space.dimensions), tmp_path / "i.png").is_file()
-    # with a spread of scores, the score decides (here it follows the batch size only)
-    rows = [row(i, 0.5 + 0.5 * (i % 2), 0.01 * i, 1e-4 * (i + 1), (32, 64)[i % 2]) for i in range(6)]
-    ranked = dict((d.key, s) for d, s in influence(rows, space.dimensions))
-    assert math.isclose(ranked["batch_size"], 1.0)
+    # with a spread of scores, the score decides (here it follows the batch size, not lr)
+    rows = [row(i, 0.5 + 0.4 * (i % 2) + 0.01 * i, -0.01 * i, 1e-4 * (i + 1), (32, 64)[i % 2])
+            for i in range(6)]
+    ranked = influence(rows, space.dimensions)
+    assert ranked[0][0].key == "batch_size" and ranked[0][1] > 0.95
