@@ -2,10 +2,25 @@
 
 The trained attacker has only ever played against the trained defender. Scored as it is against
 a classical baseline, it attacks a controller it has never seen, which flatters the baseline and
-understates the attacker as a test generator. :func:`adapt_attacker` gives it ``steps`` more Adam
-steps against the controller under test (the controller frozen), exactly as in the attacker phase
-of training: same objective, horizon, batch size and learning rate. Evaluation does this for every
-controller, the defender included, so each one meets an attacker that has studied it.
+understates the attacker as a test generator. :func:`adapted_attacker` gives it ``steps`` more
+Adam steps against the controller under test (the controller frozen), twice, from the trained
+weights each time:
+
+* the *training copy* (:func:`adapt_attacker` with ``objective="J"``): exactly the attacker phase
+  of training, same objective J, train-split states, horizon, batch size and learning rate;
+* the *falsifier copy* (``objective="falsify"``): the same steps minimising
+  :func:`~adversarial.objective.falsification` (per rollout, the lowest robustness over the
+  requirements and the whole rollout, a falsified rollout's shrunk) on fresh states of the
+  *test* distribution (never the test states themselves: another seed).
+
+The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
+the most violating member, a violating one first), so it is at least as strong as either. Why
+both: J is the right objective for training, not for counting falsified states. Against the
+cart-pole defender the training copy settled on frictionless reversals that lower J on every
+state but falsified 23 test states of 1,000, where a scripted target running away with full
+friction falsified 26; the falsifier copy, on the test distribution, falsified 26
+(docs/training.md, "Adapting the attacker"). Evaluation does this for every controller, the
+defender included, so each one meets an attacker that has studied it.
 """
 
 from __future__ import annotations
@@ -20,7 +35,10 @@ from adversarial.game import Game, attacker_phase
 from adversarial.policies import AttackerPopulation
 from adversarial.system import Controller, System
 
-__all__ = ["adapt_attacker"]
+__all__ = ["OBJECTIVES", "adapt_attacker", "adapted_attacker"]
+
+#: The adaptation objectives and the split their initial states come from.
+OBJECTIVES = {"J": "train", "falsify": "test"}
 
 
 def adapt_attacker(
@@ -33,11 +51,14 @@ def adapt_attacker(
     *,
     seed: int,
     name: str = "",
+    objective: str = "J",
 ) -> AttackerPopulation:
-    """A copy of ``attacker`` trained ``steps`` more Adam steps to minimise J against ``controller``.
+    """A copy of ``attacker`` trained ``steps`` more Adam steps against ``controller``.
 
-    This is :func:`adversarial.game.attacker_phase`, the attacker phase of training, with a
-    fresh batch of train-split initial states per step.
+    ``objective="J"``: :func:`adversarial.game.attacker_phase`, the attacker phase of training,
+    minimising J, with a fresh batch of train-split initial states per step.
+    ``objective="falsify"``: the same steps minimising
+    :func:`~adversarial.objective.falsification`, on fresh test-split states.
 
     Args:
         system: the plugin instance.
@@ -47,17 +68,21 @@ def adapt_attacker(
         config: supplies the batch size, the final training horizon, the window ``h``, the
             attacker's learning rate, the semantics and the gradient clipping.
         steps: number of Adam steps (0 returns an unchanged copy).
-        seed: seeds the initial states (train split) and the noise; the same seed for every
-            controller, so that every controller is attacked from the same batches.
+        seed: seeds the initial states and the noise; the same seed for every controller, so
+            that every controller is attacked from the same batches.
         name: the controller's name, for error messages.
+        objective: ``"J"`` or ``"falsify"`` (:data:`OBJECTIVES`).
 
     Returns:
         the adapted copy, in the dtype and on the device of ``attacker``, frozen.
 
     Raises:
+        ValueError: an unknown ``objective``.
         TrainingError: the adaptation diverged (a non-finite objective or gradient).
         NonFiniteError: the plugin produced NaN or infinity.
     """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"adapt_attacker: objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
     adapted = copy.deepcopy(attacker)
     if steps <= 0:
         return adapted.requires_grad_(False)
@@ -68,11 +93,37 @@ def adapt_attacker(
     noise_gen = torch.Generator(device=device).manual_seed(seed + 1)
     last = config.iterations - 1
     opt = torch.optim.Adam(adapted.parameters(), lr=config.lr_attacker)
-    batches = (system.sample_initial(config.batch_size, state_gen, "train", dtype).to(device)
+    split = OBJECTIVES[objective]
+    batches = (system.sample_initial(config.batch_size, state_gen, split, dtype).to(device)
                for _ in range(steps))
     with torch.enable_grad():
         attacker_phase(Game(system, spec, config.h, config.semantics, config.violation_weight), controller, adapted, opt,
                        batches, config.horizon_at(last), generator=noise_gen,
                        temperature=config.temperature_at(last), clip=config.grad_clip,
-                       where=f"adapting the attacker to {name or 'a controller'} before evaluation")
+                       where=f"adapting the attacker to {name or 'a controller'} before evaluation",
+                       falsify=objective == "falsify")
     return adapted.requires_grad_(False)
+
+
+def adapted_attacker(
+    system: System,
+    spec: Any,
+    controller: Controller,
+    attacker: AttackerPopulation,
+    config: TrainConfig,
+    steps: int,
+    *,
+    seed: int,
+    name: str = "",
+) -> AttackerPopulation:
+    """The attacker evaluation plays against ``controller``: the training copy and the falsifier
+    copy of ``attacker`` (:func:`adapt_attacker` with each of :data:`OBJECTIVES`), ``2 K``
+    members, frozen. With ``steps <= 0``, an unchanged copy of ``attacker`` (``K`` members).
+
+    Arguments and errors as :func:`adapt_attacker`.
+    """
+    if steps <= 0:
+        return adapt_attacker(system, spec, controller, attacker, config, 0, seed=seed, name=name)
+    copies = [adapt_attacker(system, spec, controller, attacker, config, steps, seed=seed, name=name,
+                             objective=objective) for objective in OBJECTIVES]
+    return AttackerPopulation.joined(*copies)

@@ -12,8 +12,9 @@ re-check to the same verdict and robustness with ``stl check scenarios/spec.stl 
 Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
 
 The attacker with a population of ``K`` members: every state is rolled out against every member
-and the *per-state most violating member* (lowest weighted robustness, the spec's weights) is
-kept. This is what a test generator does (keep the worst scenario found), and it is stronger than
+and the *per-state most violating member* is kept: a member whose rollout violates the spec if
+there is one, and among those (or if none does) the one with the lowest weighted robustness (the
+spec's weights). This is what a test generator does (keep the worst scenario found), and it is stronger than
 any single member; with ``K = 1`` it is the paper's attacker.
 
 Test sets: ``"all"``; if :meth:`System.certify` certifies any state, also ``"viable"`` and
@@ -27,9 +28,9 @@ system), scored on the same rollouts; they are reported only: the worst attacker
 scenarios and the falsification rates are those of the spec's requirements.
 
 With ``eval_attacker_steps > 0`` the attacker is first adapted to each controller (see
-:mod:`adversarial.adaptation`): the defender and every baseline each face a copy of the trained
-attacker that was trained further against them, so that a baseline is not scored against an
-attacker that never saw it.
+:mod:`adversarial.adaptation`): the defender and every baseline each face two copies of the trained
+attacker that were trained further against them (one on J, one as a falsifier; ``2 K`` members),
+so that a baseline is not scored against an attacker that never saw it.
 
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
 noise sequence.
@@ -51,7 +52,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from adversarial.adaptation import adapt_attacker
+from adversarial.adaptation import adapted_attacker
 from adversarial.config import TrainConfig
 from adversarial.errors import PluginError
 from adversarial.game import checked_signals, per_member, repeat_members
@@ -160,9 +161,13 @@ def _run_pair(system: System, spec: Any, controller: Controller, environment: En
                       generator=gen, where=where)
     scores = _requirement_scores(system, spec, run.states, where)
     if members > 1:
-        # Keep, per state, the member whose rollout has the lowest weighted robustness.
+        # Keep, per state, the member whose rollout violates the spec, and among those (or if
+        # none does) the one with the lowest weighted robustness: a test generator keeps a
+        # falsifying scenario, whatever its weighted robustness.
         combined = per_member(combine(spec, scores), members)
-        rows = combined.argmin(dim=0) * n + torch.arange(n, device=initial.device)
+        violated = per_member(torch.stack([v < 0 for v in scores.values()]).any(dim=0), members)
+        shift = (combined.max() - combined.min() + 1).clamp_min(1)
+        rows = torch.where(violated, combined - shift, combined).argmin(dim=0) * n + torch.arange(n, device=initial.device)
         scores = {k: v[rows] for k, v in scores.items()}
         run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
     return scores, run
@@ -270,14 +275,14 @@ def evaluate(
         ATTACKER: (AttackerEnvironment(_float64(attacker)), attacker.members)
     }
     environments.update({k: (v, 1) for k, v in system.scripted_environments().items()})
-    adapted: dict[str, Environment] = {}
+    adapted: dict[str, tuple[Environment, int]] = {}
     if config.eval_attacker_steps > 0:
         frozen = copy.deepcopy(defender).requires_grad_(False)
         for cname, controller in controllers.items():
             target = DefenderController(frozen) if cname == DEFENDER else controller
-            adapted[cname] = AttackerEnvironment(_float64(adapt_attacker(
-                system, spec, target, attacker, config, config.eval_attacker_steps,
-                seed=config.test_seed + 7, name=cname)))
+            population = adapted_attacker(system, spec, target, attacker, config, config.eval_attacker_steps,
+                                          seed=config.test_seed + 7, name=cname)
+            adapted[cname] = (AttackerEnvironment(_float64(population)), population.members)
 
     certified = _certified_requirements(system, spec)
     reported = system.report_requirements(spec)
@@ -294,7 +299,7 @@ def evaluate(
     for cname, controller in controllers.items():
         for ename, (environment, members) in environments.items():
             if ename == ATTACKER:
-                environment = adapted.get(cname, environment)
+                environment, members = adapted.get(cname, (environment, members))
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
                                       config.H_test, config.test_seed + 1, members,
                                       f"in evaluation ({cname} against {ename})")

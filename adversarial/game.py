@@ -44,7 +44,7 @@ from typing import Any
 import torch
 
 from adversarial.errors import NonFiniteError, TrainingError
-from adversarial.objective import combine, weigh_violations, window_robustness
+from adversarial.objective import combine, falsification, weigh_violations, window_robustness
 from adversarial.policies import AttackerEnvironment, AttackerPopulation
 from adversarial.rollout import StackedEnvironment, rollout
 from adversarial.system import Controller, Environment, System
@@ -144,16 +144,24 @@ class Game:
     semantics: str = "exact"
     violation_weight: float = 1.0
 
+    def windows(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
+                *, generator: torch.Generator | None = None, temperature: float | None = None,
+                where: str = "") -> dict[str, torch.Tensor]:
+        """Per requirement, the robustness ``[N, H - h + 2]`` of every window of one rollout of
+        ``H`` steps from ``initial [N, S]`` (signals checked finite; differentiable)."""
+        run = rollout(self.system, controller, environment, initial, H, generator=generator,
+                      where=where)
+        signals = checked_signals(self.system, run.states, where)
+        return window_robustness(self.spec, signals, self.h, dt=self.system.dt,
+                                 semantics=self.semantics, temperature=temperature)
+
     def play(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
              *, generator: torch.Generator | None = None, temperature: float | None = None,
              where: str = "") -> tuple[torch.Tensor, torch.Tensor]:
         """Per rollout ``J [N]`` (differentiable) and satisfied flags ``[N]`` of one rollout of
         ``H`` steps from ``initial [N, S]``."""
-        run = rollout(self.system, controller, environment, initial, H, generator=generator,
-                      where=where)
-        signals = checked_signals(self.system, run.states, where)
-        per_req = window_robustness(self.spec, signals, self.h, dt=self.system.dt,
-                                    semantics=self.semantics, temperature=temperature)
+        per_req = self.windows(initial, controller, environment, H, generator=generator,
+                               temperature=temperature, where=where)
         J = combine(self.spec, weigh_violations(per_req, self.violation_weight)).sum(dim=-1)
         ok = torch.stack([r.detach().amin(dim=-1) > 0 for r in per_req.values()]).all(dim=0)
         return J, ok
@@ -166,6 +174,15 @@ class Game:
         K = population.members
         J, ok = self.play(repeat_members(initial, K), controller, AttackerEnvironment(population), H, **kw)
         return per_member(J, K), per_member(ok, K)
+
+    def falsification_against_population(self, initial: torch.Tensor, controller: Controller,
+                                         population: AttackerPopulation, H: int, **kw: Any
+                                         ) -> torch.Tensor:
+        """``[K, B]``: :func:`~adversarial.objective.falsification` of every state of
+        ``initial [B, S]`` against every member (keywords as :meth:`play`)."""
+        K = population.members
+        per_req = self.windows(repeat_members(initial, K), controller, AttackerEnvironment(population), H, **kw)
+        return per_member(falsification(per_req), K)
 
     def defender_objective(
         self,
@@ -243,13 +260,16 @@ def attacker_phase(
     clip: float | None = None,
     freeze: Iterable[torch.nn.Module] = (),
     where: str = "in the attacker phase",
+    falsify: bool = False,
 ) -> torch.Tensor | None:
     """One Adam step on ``population`` per batch of initial states, minimising J against
     ``controller`` with ``freeze`` frozen (their ``requires_grad`` restored afterwards, also on
-    error).
+    error). With ``falsify``, each member minimises its batch mean of
+    :func:`~adversarial.objective.falsification` instead (the evaluation's falsifier).
 
     Returns:
-        the last step's ``J [K, B]`` (detached; ``None`` without a batch).
+        the last step's ``J [K, B]`` (the falsification values with ``falsify``; detached;
+        ``None`` without a batch).
 
     Raises:
         TrainingError: a non-finite objective or gradient (see :func:`adam_step`).
@@ -259,8 +279,13 @@ def attacker_phase(
     with frozen(*freeze):
         for k, initial in enumerate(batches):
             at = f"{where} (step {k + 1})"
-            J, _ = game.against_population(initial, controller, population, H, generator=generator,
-                                           temperature=temperature, where=at)
+            if falsify:
+                J = game.falsification_against_population(initial, controller, population, H,
+                                                          generator=generator, temperature=temperature,
+                                                          where=at)
+            else:
+                J, _ = game.against_population(initial, controller, population, H, generator=generator,
+                                               temperature=temperature, where=at)
             adam_step(attacker_loss(J), population, optimiser, clip, at)
             J = J.detach()
     return J

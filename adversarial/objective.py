@@ -28,7 +28,10 @@ import torch
 
 from stl.backends.torch import sliding_robustness
 
-__all__ = ["combine", "objective", "weigh_violations", "window_robustness"]
+__all__ = ["FALSIFIED_SHRINK", "combine", "falsification", "objective", "weigh_violations", "window_robustness"]
+
+#: How much a falsified rollout's (negative) robustness still counts in :func:`falsification`.
+FALSIFIED_SHRINK = 0.01
 
 
 def window_robustness(
@@ -76,6 +79,27 @@ def weigh_violations(values: Mapping[str, torch.Tensor], weight: float) -> dict[
     if weight == 1:
         return dict(values)
     return {name: torch.where(v < 0, weight * v, v) for name, v in values.items()}
+
+
+def falsification(values: Mapping[str, torch.Tensor], shrink: float = FALSIFIED_SHRINK) -> torch.Tensor:
+    """What a falsifier minimises per rollout: the lowest robustness over requirements and windows.
+
+    ``values``: requirement -> window robustness ``[B, W]`` (:func:`window_robustness`). The
+    minimum over the windows is the requirement held over the whole rollout (``G``), the
+    minimum over the requirements the spec's verdict: negative exactly when the rollout
+    violates some requirement somewhere, which is what evaluation counts. Negative values are
+    multiplied by ``shrink``: a rollout already falsified still pulls a little (so that it stays
+    falsified), but the batch mean is then driven by the rollouts not yet falsified, instead of
+    by making the falsified ones worse. J is a different measure: it sums margins over windows
+    and requirements, so an attacker minimising its batch mean may trade a few falsifications
+    for a lower J on the other states (docs/training.md, "Adapting the attacker").
+
+    Example:
+        >>> falsification({"a": torch.tensor([[0.5, 0.2], [0.3, -1.0]]), "b": torch.tensor([[0.1, 0.4], [2.0, 2.0]])}).tolist()
+        [0.10000000149011612, -0.009999999776482582]
+    """
+    rho = torch.stack([v.amin(dim=-1) for v in values.values()]).amin(dim=0)
+    return torch.where(rho < 0, shrink * rho, rho)
 
 
 def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:

@@ -178,6 +178,29 @@ class AttackerPopulation(nn.Module):
         )
         self._spread(range(members))
 
+    @classmethod
+    def joined(cls, *populations: AttackerPopulation) -> AttackerPopulation:
+        """One population whose members are those of ``populations``, in order (same system,
+        widths and noise; the parameters copied, ``requires_grad`` off).
+
+        Example:
+            >>> from adversarial.registry import load_plugin, make_system
+            >>> platoon = make_system(load_plugin("platoon"))
+            >>> a, b = AttackerPopulation(platoon, 2), AttackerPopulation(platoon, 3)
+            >>> AttackerPopulation.joined(a, b).members
+            5
+        """
+        first = populations[0]
+        widths = [w.shape[2] for w in first.net.weights[:-1]]
+        param = first.net.weights[0]
+        # Initialised from a throwaway generator (overwritten below): no global random state used.
+        out = cls(first.system, sum(p.members for p in populations), widths, first.noise_dim,
+                  generator=torch.Generator().manual_seed(0), dtype=param.dtype).to(param.device)
+        with torch.no_grad():
+            for name, tensor in out.named_parameters():
+                tensor.copy_(torch.cat([dict(p.named_parameters())[name] for p in populations]))
+        return out.requires_grad_(False)
+
     def reinitialise(self, members: Sequence[int], generator: torch.Generator | None) -> None:
         """Fresh weights for the given members (an attacker restart)."""
         self.net.reset_parameters(_cpu_generator(generator), members)

@@ -106,17 +106,23 @@ def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config)
     trainer = Trainer(toy, toy_spec, fast_config("attackers=3", "noise_dim=0"))
     trainer.train()
     ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
-    worst = ev.pairs[DEFENDER, ATTACKER].combined
-    hits = 0
+    kept = ev.pairs[DEFENDER, ATTACKER]
+    combined, violated = [], []
     for k in range(3):
         single = copy.deepcopy(trainer.attacker)
         single.members = 1
         for w, b in zip(single.net.weights, single.net.biases):
             w.data, b.data = w.data[k:k + 1], b.data[k:k + 1]
-        member = evaluate(toy, toy_spec, trainer.defender, single, trainer.config)
-        assert (worst <= member.pairs[DEFENDER, ATTACKER].combined + 1e-12).all()
-        hits += (worst == member.pairs[DEFENDER, ATTACKER].combined).sum()
-    assert hits >= len(worst)  # every state's worst is some member's score
+        pair = evaluate(toy, toy_spec, trainer.defender, single, trainer.config).pairs[DEFENDER, ATTACKER]
+        combined.append(pair.combined)
+        violated.append(np.stack([r < 0 for r in pair.robustness.values()]).any(axis=0))
+    combined, violated = np.stack(combined), np.stack(violated)
+    # A violating member if there is one, the lowest weighted robustness among the candidates.
+    candidates = np.where(violated.any(axis=0), violated, True)
+    expected = np.where(candidates, combined, np.inf).min(axis=0)
+    np.testing.assert_allclose(kept.combined, expected, rtol=1e-12, atol=1e-12)
+    kept_violated = np.stack([r < 0 for r in kept.robustness.values()]).any(axis=0)
+    np.testing.assert_array_equal(kept_violated, violated.any(axis=0))
 
 
 def test_scenarios_are_the_pairs_rollouts(evaluation):

@@ -6,9 +6,10 @@ from __future__ import annotations
 import pytest
 import torch
 
-from adversarial.adaptation import adapt_attacker
+from adversarial.adaptation import adapt_attacker, adapted_attacker
 from adversarial.errors import ConfigError
-from adversarial.objective import objective
+from adversarial.game import Game
+from adversarial.objective import falsification, objective
 from adversarial.policies import AttackerEnvironment, AttackerPopulation, DefenderController
 from adversarial.rollout import StackedEnvironment, rollout
 from adversarial.training import Trainer
@@ -111,3 +112,33 @@ def test_adapting_the_attacker_lowers_J_against_a_frozen_controller(toy, toy_spe
     same = adapt_attacker(toy, toy_spec, pd, pop, cfg, 0, seed=1)
     for p, q in zip(pop.parameters(), same.parameters()):
         torch.testing.assert_close(p, q)
+
+
+def test_falsification_is_the_lowest_robustness_with_violations_shrunk():
+    per_req = {"a": torch.tensor([[0.5, 0.2, 0.3], [0.3, -1.0, 0.4]]),
+               "b": torch.tensor([[0.1, 0.4, 0.6], [2.0, 2.0, -0.5]])}
+    assert falsification(per_req, shrink=0.1).tolist() == pytest.approx([0.1, -0.1])
+    assert falsification(per_req, shrink=1.0).tolist() == pytest.approx([0.1, -1.0])
+
+
+def test_the_evaluated_attacker_is_the_training_copy_and_a_falsifier(toy, toy_spec, fast_config):
+    cfg = fast_config("batch_size=32", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    both = adapted_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1)
+    trained = adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1)
+    falsifier = adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1, objective="falsify")
+    assert both.members == 4 and not any(p.requires_grad for p in both.parameters())
+    for p, q, r in zip(both.parameters(), trained.parameters(), falsifier.parameters()):
+        torch.testing.assert_close(p, torch.cat([q, r]))
+    # The falsifier lowers what it minimises, on test-split states it did not train on.
+    game = Game(toy, toy_spec, cfg.h)
+    init = toy.sample_initial(64, torch.Generator().manual_seed(9), "test")
+    with torch.no_grad():
+        before, after = (game.falsification_against_population(init, pd, a, cfg.H,
+                                                               generator=torch.Generator().manual_seed(9)).mean()
+                         for a in (pop, falsifier))
+    assert after < before
+    assert adapted_attacker(toy, toy_spec, pd, pop, cfg, 0, seed=1).members == 2
+    with pytest.raises(ValueError, match="objective"):
+        adapt_attacker(toy, toy_spec, pd, pop, cfg, 1, seed=1, objective="mean")
