@@ -105,25 +105,16 @@ def adapt_attacker(
     return adapted.requires_grad_(False)
 
 
-def adapted_attacker(
-    system: System,
-    spec: Any,
-    controller: Controller,
-    attacker: AttackerPopulation,
-    config: TrainConfig,
-    steps: int,
-    *,
-    seed: int,
-    name: str = "",
-) -> AttackerPopulation:
+def adapted_attacker(system: System, spec: Any, controller: Controller, attacker: AttackerPopulation,
+                     config: TrainConfig, steps: int, **kw: Any) -> AttackerPopulation:
     """The attacker evaluation plays against ``controller``: the training copy and the falsifier
     copy of ``attacker`` (:func:`adapt_attacker` with each of :data:`OBJECTIVES`), ``2 K``
     members, frozen. With ``steps <= 0``, an unchanged copy of ``attacker`` (``K`` members).
 
-    Arguments and errors as :func:`adapt_attacker`.
+    Arguments (``seed``, ``name`` as keywords) and errors as :func:`adapt_attacker`.
     """
     if steps <= 0:
-        return adapt_attacker(system, spec, controller, attacker, config, 0, seed=seed, name=name)
-    copies = [adapt_attacker(system, spec, controller, attacker, config, steps, seed=seed, name=name,
-                             objective=objective) for objective in OBJECTIVES]
+        return adapt_attacker(system, spec, controller, attacker, config, 0, **kw)
+    copies = [adapt_attacker(system, spec, controller, attacker, config, steps, objective=objective, **kw)
+              for objective in OBJECTIVES]
     return AttackerPopulation.joined(*copies)

@@ -261,13 +261,19 @@ class CartPole(System):
     # The networks see speeds and friction on fixed scales, so a defender trained at one target
     # speed or friction range can be evaluated at another (adveval --system target_speed=2).
     evaluation_params = ("target_speed", "mu_max", "integrator", "offset")
+    # The defender meets three quarters of each batch against the worst of the attackers and the
+    # scripted `still`, `reversals` and `runaway`; the last quarter against `still` and
+    # `reversals_free` alone (calm rows: in a worst case, a state the runaway target takes away
+    # teaches nothing about the frictionless initial transient, which seed 1 lost on 42 test
+    # states against a still target; docs/cartpole.md, "Training").
     default_hparams: Mapping[str, Any] = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 200,
         "attacker_steps": 1, "defender_steps": 2, "batch_size": 128, "attacker_hidden": (10,),
         "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
         "grad_clip": None, "H_test": 200, "scripted_worst": True,
-        "scripted_envs": ("reversals", "runaway"), "attackers": 2,
+        "scripted_envs": ("still", "reversals", "runaway"), "attackers": 2,
         "attacker_bias_spread": 2.0, "eval_attacker_steps": 200, "violation_weight": 100.0,
+        "scripted_mix": 0.25, "scripted_mix_envs": ("still", "reversals_free"),
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
