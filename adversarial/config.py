@@ -31,7 +31,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["TrainConfig", "parse_override", "read_config_file", "resolve_config", "user_values"]
+__all__ = ["TrainConfig", "parse_override", "read_config_file", "requirement_weights", "resolve_config",
+           "user_values"]
 
 
 
@@ -93,6 +94,12 @@ class TrainConfig:
         scripted_mix_envs: names of the environments of the ``scripted_mix`` rows (empty: those
             of ``scripted_envs``); with ``scripted_worst``, the calm environments whose rollouts
             join the worst case in the defender's batch.
+        scripted_mix_weights: ``NAME=WEIGHT`` pairs: the weight of requirement ``NAME`` in the
+            J of the ``scripted_mix`` rows, in place of the spec's (empty: the spec's). Training
+            only, and only those rows: the attackers, the worst case and evaluation keep the
+            spec's weights. Behind calm leaders a secondary requirement (energy, comfort) is the
+            defender's own choice, and weighing it more there teaches the trade-off without
+            loosening what it must do under attack.
         scripted_worst: the defender's batch (all but the ``scripted_mix`` rows) is also rolled
             out against every one of
             ``scripted_envs``, and its objective per initial state is the minimum of J over the
@@ -147,6 +154,7 @@ class TrainConfig:
     scripted_mix: float = 0.0
     scripted_envs: tuple[str, ...] = field(default_factory=tuple)
     scripted_mix_envs: tuple[str, ...] = field(default_factory=tuple)
+    scripted_mix_weights: tuple[str, ...] = field(default_factory=tuple)
     scripted_worst: bool = False
     eval_attacker_steps: int = 0
     seed: int = 0
@@ -229,11 +237,37 @@ def _validate(cfg: TrainConfig) -> None:
     need(0 <= cfg.attacker_bias_spread <= _BIAS_SPREAD_MAX, "attacker_bias_spread",
          f"a number in [0, {_BIAS_SPREAD_MAX:g}] (raw units before the tanh squash)")
     need(0 <= cfg.scripted_mix < 1, "scripted_mix", "a fraction in [0, 1)")
+    need(_weight_pairs(cfg.scripted_mix_weights) is not None, "scripted_mix_weights",
+         "NAME=WEIGHT pairs, each name once, weights finite and >= 0")
     for key in ("seed", "test_seed"):
         need(0 <= getattr(cfg, key) <= _SEED_MAX, key, f"an integer in [0, {_SEED_MAX}]")
     need(cfg.dtype in ("float32", "float64"), "dtype", "'float32' or 'float64'")
     need(cfg.threads is None or cfg.threads >= 1, "threads", "None or an integer >= 1")
     need(_DEVICE.fullmatch(cfg.device) is not None, "device", "'cpu', 'cuda' or 'cuda:N'")
+
+
+def _weight_pairs(pairs: tuple[str, ...]) -> dict[str, float] | None:
+    out: dict[str, float] = {}
+    for text in pairs:
+        name, sep, value = text.partition("=")
+        try:
+            weight = float(value)
+        except ValueError:
+            return None
+        if not sep or not name.strip() or name.strip() in out or not (math.isfinite(weight) and weight >= 0):
+            return None
+        out[name.strip()] = weight
+    return out
+
+
+def requirement_weights(cfg: TrainConfig) -> dict[str, float]:
+    """``cfg.scripted_mix_weights`` as a mapping (the pairs are checked when ``cfg`` is built).
+
+    Example:
+        >>> requirement_weights(TrainConfig(scripted_mix_weights=("energy=0.5",)))
+        {'energy': 0.5}
+    """
+    return _weight_pairs(cfg.scripted_mix_weights) or {}
 
 
 def _unknown_key(key: str, where: str) -> ConfigError:

@@ -136,6 +136,9 @@ class Game:
         semantics: the torch backend's semantics (``"exact"`` or a smooth variant).
         violation_weight: negative window robustness counts this many times in J
             (:func:`~adversarial.objective.weigh_violations`; 1: the paper's J).
+        mixed_weights: requirement name -> weight in the J of the defender's ``scripted_mix``
+            rows (:meth:`defender_objective`) instead of the spec's; every other J (the
+            attackers', the worst case, evaluation) keeps the spec's weights.
     """
 
     system: System
@@ -143,18 +146,27 @@ class Game:
     h: int
     semantics: str = "exact"
     violation_weight: float = 1.0
+    mixed_weights: Mapping[str, float] | None = None
 
     def play(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
              *, generator: torch.Generator | None = None, temperature: float | None = None,
-             where: str = "") -> tuple[torch.Tensor, torch.Tensor]:
+             where: str = "", split: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Per rollout ``J [N]`` (differentiable) and satisfied flags ``[N]`` of one rollout of
-        ``H`` steps from ``initial [N, S]``."""
+        ``H`` steps from ``initial [N, S]``.
+
+        ``split``: the rows from ``split`` on are scored with :attr:`mixed_weights` (``None``:
+        none are).
+        """
         run = rollout(self.system, controller, environment, initial, H, generator=generator,
                       where=where)
         signals = checked_signals(self.system, run.states, where)
         per_req = window_robustness(self.spec, signals, self.h, dt=self.system.dt,
                                     semantics=self.semantics, temperature=temperature)
-        J = combine(self.spec, weigh_violations(per_req, self.violation_weight)).sum(dim=-1)
+        per_req_j = weigh_violations(per_req, self.violation_weight)
+        J = combine(self.spec, per_req_j).sum(dim=-1)
+        if split is not None and self.mixed_weights:
+            mixed = combine(self.spec, {k: v[split:] for k, v in per_req_j.items()}, self.mixed_weights)
+            J = torch.cat([J[:split], mixed.sum(dim=-1)])
         ok = torch.stack([r.detach().amin(dim=-1) > 0 for r in per_req.values()]).all(dim=0)
         return J, ok
 
@@ -195,8 +207,9 @@ class Game:
                 rollout; its J is the worst (or mean, per ``target``) over members and scripted
                 environments, and it counts as satisfied only if satisfied against all of them.
             scripted_mix: this share of the batch (the first rows, at most ``B - 1``) is split
-                evenly between the ``mixed`` environments instead (each row's J its own); the
-                other rows meet the attackers (and, with ``scripted_worst``, ``scripted``).
+                evenly between the ``mixed`` environments instead (each row's J its own, with
+                :attr:`mixed_weights`); the other rows meet the attackers (and, with
+                ``scripted_worst``, ``scripted``).
             mixed: the environments of the ``scripted_mix`` rows (``None``: ``scripted``).
             **kw: as :meth:`play`.
 
@@ -216,7 +229,7 @@ class Game:
             m, n = K + len(scripted), rest.shape[0]
             parts = [(AttackerEnvironment(population), K * n)] + [(env, n) for env in scripted.values()]
             J, ok = self.play(torch.cat([repeat_members(rest, m), initial[:n_mixed]]), controller,
-                              StackedEnvironment(parts + mix_parts), H, **kw)
+                              StackedEnvironment(parts + mix_parts), H, split=m * n, **kw)
             worst, worst_ok = per_member(J[:m * n], m), per_member(ok[:m * n], m)
             worst = worst.amin(dim=0) if target == "worst" else worst.mean(dim=0)
             return torch.cat([worst, J[m * n:]]), torch.cat([worst_ok.all(dim=0), ok[m * n:]])
@@ -224,7 +237,7 @@ class Game:
         J = J.amin(dim=0) if target == "worst" else J.mean(dim=0)
         parts, oks = [J], [ok.reshape(-1)]
         for (env, _), chunk in zip(mix_parts, (c for c in chunks if c.shape[0])):
-            J_env, ok_env = self.play(chunk, controller, env, H, **kw)
+            J_env, ok_env = self.play(chunk, controller, env, H, split=0, **kw)
             parts.append(J_env)
             oks.append(ok_env)
         return torch.cat(parts), torch.cat(oks)

@@ -78,17 +78,27 @@ def weigh_violations(values: Mapping[str, torch.Tensor], weight: float) -> dict[
     return {name: torch.where(v < 0, weight * v, v) for name, v in values.items()}
 
 
-def combine(spec: Any, values: Mapping[str, torch.Tensor]) -> torch.Tensor:
+def combine(spec: Any, values: Mapping[str, torch.Tensor],
+            weights: Mapping[str, float] | None = None) -> torch.Tensor:
     """Weighted mean ``sum_i alpha_i * values[phi_i] / sum_i alpha_i`` over the spec's requirements.
 
     Args:
         spec: supplies the requirements' names and weights.
         values: requirement name -> tensors of one common shape.
+        weights: requirement name -> a weight replacing the spec's ``alpha_i`` (a training
+            objective that weighs a requirement differently; the others keep the spec's).
 
     Returns:
         a tensor of that shape.
+
+    Example:
+        >>> from stl import parse_spec
+        >>> spec = parse_spec("require a: x >= 0 weight 3\\nrequire b: x >= 1 weight 1")
+        >>> values = {"a": torch.tensor(1.0), "b": torch.tensor(-1.0)}
+        >>> combine(spec, values).item(), combine(spec, values, {"b": 3.0}).item()
+        (0.5, 0.0)
     """
-    weights = [float(req.weight) for req in spec.requirements]
+    weights = [float((weights or {}).get(req.name, req.weight)) for req in spec.requirements]
     total = sum(weights)
     return sum(w * values[req.name] for w, req in zip(weights, spec.requirements)) / total
 
@@ -102,16 +112,18 @@ def objective(
     semantics: str = "exact",
     temperature: float | None = None,
     per_sample: bool = False,
+    weights: Mapping[str, float] | None = None,
 ) -> torch.Tensor:
     """The training objective J: the sum over windows of ``R_Phi``, averaged over the batch.
 
     Args:
         spec, signals, h, dt, semantics, temperature: as :func:`window_robustness`.
         per_sample: return ``J(s_0)`` of every rollout, ``[B]``, instead of their mean.
+        weights: requirement weights replacing the spec's (as :func:`combine`).
 
     Returns:
         a scalar tensor (``[B]`` with ``per_sample``).
     """
     per_req = window_robustness(spec, signals, h, dt=dt, semantics=semantics, temperature=temperature)
-    J = combine(spec, per_req).sum(dim=-1)
+    J = combine(spec, per_req, weights).sum(dim=-1)
     return J if per_sample else J.mean()

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from adversarial.config import TrainConfig
+from adversarial.config import TrainConfig, requirement_weights
 from adversarial.errors import ConfigError, TrainingError
 from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
@@ -176,7 +176,7 @@ class Trainer:
 
     Raises:
         ConfigError: ``scripted_envs`` or ``scripted_mix_envs`` names an environment the plugin
-            does not have.
+            does not have, or ``scripted_mix_weights`` a requirement the spec does not have.
     """
 
     def __init__(
@@ -204,7 +204,8 @@ class Trainer:
         self.opt_attacker = torch.optim.Adam(self.attacker.parameters(), lr=config.lr_attacker)
         self.scripted = self._select_scripted()
         self.mixed = self._select_scripted("scripted_mix_envs")
-        self.game = Game(system, spec, config.h, config.semantics, config.violation_weight)
+        self.game = Game(system, spec, config.h, config.semantics, config.violation_weight,
+                         self._mixed_weights())
         self.iteration = 0
         self.train_seconds = 0.0
         self.member_J = torch.zeros(config.attackers, dtype=torch.float64)
@@ -226,6 +227,17 @@ class Trainer:
                     f"{did_you_mean(name, envs)}; available: {', '.join(envs)}"
                 )
         return {name: envs[name] for name in names}
+
+    def _mixed_weights(self) -> dict[str, float]:
+        weights = requirement_weights(self.config)
+        names = [req.name for req in self.spec.requirements]
+        for name in weights:
+            if name not in names:
+                raise ConfigError(f"scripted_mix_weights: the spec has no requirement {name!r}"
+                                  f"{did_you_mean(name, names)}; requirements: {', '.join(names)}")
+        if weights and sum(weights.get(n, float(r.weight)) for n, r in zip(names, self.spec.requirements)) <= 0:
+            raise ConfigError("scripted_mix_weights: the requirements' weights must not all be 0")
+        return weights
 
     def _restart_iterations(self) -> set[int]:
         n, total = self.config.attacker_restarts, self.config.iterations

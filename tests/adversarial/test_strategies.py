@@ -88,6 +88,40 @@ def test_scripted_mix_rows_join_the_worst_case(toy, toy_spec, fast_config):
     trainer.train()  # and it trains
 
 
+def test_scripted_mix_weights_reweigh_only_the_mix_rows(toy, toy_spec, fast_config):
+    base = ("scripted_worst=true", "scripted_envs=push", "scripted_mix=0.25", "scripted_mix_envs=zero")
+    plain = Trainer(toy, toy_spec, fast_config(*base))
+    heavy = Trainer(toy, toy_spec, fast_config(*base, "scripted_mix_weights=speed=5"))
+    assert heavy.game.mixed_weights == {"speed": 5.0}
+    initial = toy.sample_initial(8, torch.Generator().manual_seed(3))
+    controller = DefenderController(plain.defender)  # the same network in both games
+    Js = [t.game.defender_objective(initial, controller, plain.attacker, t.scripted, 20,
+                                    scripted_worst=True, scripted_mix=0.25, mixed=t.mixed,
+                                    generator=torch.Generator().manual_seed(5))[0] for t in (plain, heavy)]
+    torch.testing.assert_close(Js[1][:6], Js[0][:6])  # the worst case keeps the spec's weights
+    run = rollout(toy, controller, plain.mixed["zero"], initial[:2], 20)
+    expected = objective(toy_spec, toy.signal_values(run.states), plain.config.h, dt=toy.dt, per_sample=True,
+                         weights={"speed": 5.0})
+    torch.testing.assert_close(Js[1][6:], expected)
+    assert not torch.allclose(Js[1][6:], Js[0][6:])
+    # The attackers' J is the spec's.
+    J = [t.game.against_population(initial, controller, plain.attacker, 20,
+                                   generator=torch.Generator().manual_seed(5))[0] for t in (plain, heavy)]
+    torch.testing.assert_close(J[1], J[0])
+
+
+@pytest.mark.parametrize(("pairs", "message"), [
+    ("sped=2", "scripted_mix_weights: the spec has no requirement 'sped'.*speed"),
+    ("speed", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("speed=-1", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("speed=1,speed=2", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("speed=0,position=0", "must not all be 0"),
+])
+def test_scripted_mix_weights_are_checked(toy, toy_spec, fast_config, pairs, message):
+    with pytest.raises(ConfigError, match=message):
+        Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", f"scripted_mix_weights={pairs}"))
+
+
 def test_scripted_mix_envs_are_checked(toy, toy_spec, fast_config):
     with pytest.raises(ConfigError, match="scripted_mix_envs.*'zeor'"):
         Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", "scripted_mix_envs=zeor"))
