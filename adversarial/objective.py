@@ -86,7 +86,9 @@ def combine(spec: Any, values: Mapping[str, torch.Tensor],
         spec: supplies the requirements' names and weights.
         values: requirement name -> tensors of one common shape.
         weights: requirement name -> a weight replacing the spec's ``alpha_i`` (a training
-            objective that weighs a requirement differently; the others keep the spec's).
+            objective that weighs a requirement differently). The sum is still divided by the
+            spec's total weight, so every other requirement counts exactly as it does without
+            ``weights``.
 
     Returns:
         a tensor of that shape.
@@ -98,9 +100,9 @@ def combine(spec: Any, values: Mapping[str, torch.Tensor],
         >>> combine(spec, values).item(), combine(spec, values, {"b": 3.0}).item()
         (0.5, 0.0)
     """
-    weights = [float((weights or {}).get(req.name, req.weight)) for req in spec.requirements]
-    total = sum(weights)
-    return sum(w * values[req.name] for w, req in zip(weights, spec.requirements)) / total
+    total = sum(float(req.weight) for req in spec.requirements)
+    used = [float((weights or {}).get(req.name, req.weight)) for req in spec.requirements]
+    return sum(w * values[req.name] for w, req in zip(used, spec.requirements)) / total
 
 
 def objective(

@@ -235,8 +235,6 @@ class Trainer:
             if name not in names:
                 raise ConfigError(f"scripted_mix_weights: the spec has no requirement {name!r}"
                                   f"{did_you_mean(name, names)}; requirements: {', '.join(names)}")
-        if weights and sum(weights.get(n, float(r.weight)) for n, r in zip(names, self.spec.requirements)) <= 0:
-            raise ConfigError("scripted_mix_weights: the requirements' weights must not all be 0")
         return weights
 
     def _restart_iterations(self) -> set[int]:

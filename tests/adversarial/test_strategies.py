@@ -115,7 +115,6 @@ def test_scripted_mix_weights_reweigh_only_the_mix_rows(toy, toy_spec, fast_conf
     ("speed", "scripted_mix_weights = .*NAME=WEIGHT"),
     ("speed=-1", "scripted_mix_weights = .*NAME=WEIGHT"),
     ("speed=1,speed=2", "scripted_mix_weights = .*NAME=WEIGHT"),
-    ("speed=0,position=0", "must not all be 0"),
 ])
 def test_scripted_mix_weights_are_checked(toy, toy_spec, fast_config, pairs, message):
     with pytest.raises(ConfigError, match=message):
