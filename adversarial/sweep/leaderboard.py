@@ -198,8 +198,32 @@ def best_toml(row: Row, keys: Sequence[str], out: Path) -> Path:
     return path
 
 
+def _measured(rows: Sequence[Row]) -> tuple[list[Row], list[float], str]:
+    """The finished trials, the number the influence is about, and its name.
+
+    The score, unless it saturates (half of the finished trials or more share one score, e.g.
+    1.000): a saturated score says little about the hyperparameters, so then the number is the
+    trial's place in the leaderboard's order (score, then tie-break), as a fraction from 0
+    (last) to 1 (first).
+    """
+    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    scores = [r.score for r in done]
+    if len(done) < 2 or max(scores.count(v) for v in scores) * 2 < len(done):
+        return done, scores, "score"
+    order = sorted(range(len(done)), key=lambda i: (done[i].score, _finite(done[i].tiebreak)))
+    place = [0.0] * len(done)
+    for k, i in enumerate(order):
+        place[i] = k / (len(done) - 1)
+    return done, place, "place (score, then tie-break)"
+
+
+def _finite(x: float) -> float:
+    return -math.inf if math.isnan(x) else x
+
+
 def influence(rows: Sequence[Row], dims: Sequence[Dimension]) -> list[tuple[Dimension, float]]:
-    """Each searched dimension's influence on the score of the finished trials, largest first.
+    """Each searched dimension's influence on the score of the finished trials, largest first
+    (on the leaderboard place when the score saturates).
 
     Ranges: the absolute Spearman rank correlation with the score; choices and grids: the
     correlation ratio (the share of the score's spread explained by the choice, square-rooted).
@@ -208,11 +232,11 @@ def influence(rows: Sequence[Row], dims: Sequence[Dimension]) -> list[tuple[Dime
     import numpy as np
     import pandas as pd
 
-    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    done, measured, _ = _measured(rows)
     out = []
     for dim in dims:
         values = [r.params.get(dim.key) for r in done]
-        scores = pd.Series([r.score for r in done], dtype=float)
+        scores = pd.Series(measured, dtype=float)
         if len(done) < 2 or len({setting_text(v) for v in values}) < 2 or scores.std() == 0:
             continue
         if dim.kind in ("range", "log_range"):
@@ -237,13 +261,13 @@ def plot_influence(rows: Sequence[Row], ranked: Sequence[tuple[Dimension, float]
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    done = [r for r in rows if r.status == DONE and not math.isnan(r.score)]
+    done, measured, name = _measured(rows)
     chosen = ranked[:top]
     fig = Figure(figsize=(4.2 * len(chosen), 3.8))
     axes = fig.subplots(1, len(chosen), squeeze=False)[0]
     for ax, (dim, strength) in zip(axes, chosen):
         values = [r.params.get(dim.key) for r in done]
-        scores = [r.score for r in done]
+        scores = measured
         if dim.kind in ("range", "log_range"):
             ax.scatter(values, scores, s=18)
             if dim.kind == "log_range":
@@ -255,8 +279,8 @@ def plot_influence(rows: Sequence[Row], ranked: Sequence[tuple[Dimension, float]
             ax.set_xticks(range(len(labels)), labels, rotation=30, fontsize=8)
         ax.set_xlabel(dim.key)
         ax.set_title(f"influence {strength:.2f}", fontsize=9)
-        ax.set_ylabel("score")
-    fig.suptitle("sweep score against the most influential hyperparameters")
+        ax.set_ylabel(name)
+    fig.suptitle(f"sweep {name} against the most influential hyperparameters")
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix.lstrip("."), dpi=110,
                                                bbox_inches="tight"))
