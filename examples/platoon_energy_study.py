@@ -9,8 +9,9 @@ certification and noise seed), per controller and scripted leader, and with ``--
 against the attacker adapted to each controller exactly as ``adveval`` does (slow: it re-runs the
 whole evaluation), on the test states certified VIABLE: the distance requirement's satisfied fraction, the follower's energy per distance
 (kWh/100 km, net of regeneration, summed over the states then divided by the distance summed),
-the energy recovered by regeneration (kJ per rollout, mean), and the share of the braking energy
-the friction brake dissipated (summed over the states). Writes ``energy.md``, ``energy.json``,
+the energy recovered by regeneration (kJ per rollout, mean), the share of the braking energy
+the friction brake dissipated (summed over the states), and where the net energy goes (change of
+kinetic energy, resistances, motor losses, friction brake; kJ per rollout, mean). Writes ``energy.md``, ``energy.json``,
 ``fig3.png`` (one viable test state, the defender and the energy-aware PID against the same
 leader) and ``fig8.png`` (the follower's operating points over the efficiency map) to ``--out``
 (default ``RUN_DIR/energy``).
@@ -39,6 +40,13 @@ def _summary(system, states: np.ndarray, mask: np.ndarray) -> dict:
     d = system.signal_values(s)["d"]
     braking = e["brake"].sum() + e["motor_braking"].sum()
     peak = s[:, :, 7].amax(1).numpy() / 1e3  # the largest energy consumed so far, per rollout
+    # Where the net energy goes (exact: the motor's work is the change of kinetic energy plus the
+    # resistances' and the friction brake's work, and the electric energy is that work plus the
+    # motor's losses).
+    car = system.car
+    dx = s[:, 1:, 2] - s[:, :-1, 2]
+    electric, work, _ = car.energy(dx, s[:, 1:, 4], s[:, 1:, 5], system.dt)
+    kinetic = 0.5 * car.mass * (s[:, -1, 3] ** 2 - s[:, 0, 3] ** 2)
     return {
         "peak_kj": float(peak.max()), "peak_p95_kj": float(np.percentile(peak, 95)),
         "satisfied": float(((d > 2) & (d < 10)).all(1).double().mean()),
@@ -46,6 +54,11 @@ def _summary(system, states: np.ndarray, mask: np.ndarray) -> dict:
         "regenerated_kj": float(e["regenerated"].mean() / 1e3),
         "brake_share": float(e["brake"].sum() / braking) if braking > 0 else float("nan"),
         "distance_m": float(e["distance"].mean()),
+        "net_kj": float(e["consumed"].mean() / 1e3),
+        "kinetic_kj": float(kinetic.mean() / 1e3),
+        "resistance_kj": float((work.sum(1) - kinetic - torch.as_tensor(e["brake"])).mean() / 1e3),
+        "losses_kj": float((electric - work).sum(1).mean() / 1e3),
+        "brake_kj": float(e["brake"].mean() / 1e3),
     }
 
 
@@ -105,6 +118,14 @@ def main() -> None:
               "|---" * (len(names) + 1) + "|"]
     for cname, row in table.items():
         cells = [f"{row[n]['peak_kj']:.0f} / {row[n]['peak_p95_kj']:.0f}" if n in row else "" for n in names]
+        lines.append(f"| {cname} | " + " | ".join(cells) + " |")
+    lines += ["", "where the net energy goes, kJ per rollout (mean over the viable states): net = change of "
+              "kinetic energy + air and rolling resistance + motor losses + friction brake", "",
+              "| controller | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    for cname, row in table.items():
+        cells = [f"{r['net_kj']:.1f} = {r['kinetic_kj']:.1f} + "
+                 f"{r['resistance_kj']:.1f} + {r['losses_kj']:.1f} + {r['brake_kj']:.1f}"
+                 if (r := row.get(n)) else "" for n in names]
         lines.append(f"| {cname} | " + " | ".join(cells) + " |")
     if ev is not None:
         lines += ["", "falsified fraction of the lost states:", ""]
