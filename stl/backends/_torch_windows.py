@@ -278,6 +278,7 @@ class _Plan:
         T = win.T
         self.first, self.last, self.pad_l, self.pad_r = 0, T - 1, 0, 0
         self.blocks: list[tuple[int, object]] = []
+        self.empty_windows = bool((win.length == 0).any())
         if win.offsets is not None:
             s, e = win.offsets
             s, e = max(s, -(T - 1)), min(e, T - 1)
@@ -325,7 +326,8 @@ class _WindowMin(torch.autograd.Function):
     every tied sample receives ``g[i] / count[i]`` (the even split of ``docs/semantics.md``).
     A block of the table can only be reached by windows whose min equals the block's min, so a
     single weight per block carries it down: a run passes its weight to each half whose min is
-    its own. Counts go up the same table. Time and memory O(B T log w), like the forward.
+    its own. Counts go up the same table, from the first level with a tie (below it every
+    count is 1). Time and memory O(B T log w), like the forward.
     """
 
     @staticmethod
@@ -353,26 +355,29 @@ class _WindowMin(torch.autograd.Function):
     def backward(ctx, grad: Tensor):  # noqa: D102
         out, *levels = ctx.saved_tensors
         plan, T = ctx.plan, ctx.T
-        grad_x = grad.new_zeros(ctx.x_shape)
         if not plan.blocks:
-            return grad_x, None
-        n_core = plan.last - plan.first + 1
+            return grad.new_zeros(ctx.x_shape), None
+        # Samples outside x[first : last + 1] are in no window: only they need zeros.
+        whole = plan.first == 0 and plan.last == T - 1
+        grad_x = grad.new_empty(ctx.x_shape) if whole else grad.new_zeros(ctx.x_shape)
         out2, grad2, dest = _rows(out), _rows(grad), _rows(grad_x)  # dest: a view of grad_x
         levels2 = [_rows(t) for t in levels]
-        # About six passes per table level: on a CPU, rows in cache-sized chunks keep them in
-        # cache instead of streaming every level through memory six times. A GPU takes it whole.
+        rows = out2.shape[0]
+        # Up to six passes per table level: on a CPU, rows in cache-sized chunks keep them (and
+        # the buffers, reused from chunk to chunk) in cache instead of streaming every level
+        # through memory six times. A GPU takes the batch whole.
         width = max(levels2[0].shape[-1], 1)
-        step = max(1, _CHUNK_ELEMENTS // width) if grad.device.type == "cpu" else out2.shape[0]
-        for r in range(0, out2.shape[0], step):
+        step = max(1, _CHUNK_ELEMENTS // width) if grad.device.type == "cpu" else rows
+        work = _MinBackward(levels2, plan, T, min(step, rows))
+        for r in range(0, rows, step):
             sl = slice(r, r + step)
-            w0 = _window_min_weights(out2[sl], grad2[sl], [t[sl] for t in levels2], plan, T)
-            dest[sl, plan.first : plan.last + 1] = w0[..., plan.pad_l : plan.pad_l + n_core]
+            work.run(out2[sl], grad2[sl], [t[sl] for t in levels2], dest[sl, plan.first : plan.last + 1])
         return grad_x, None
 
 
-# Elements per chunk of the windowed-min backward: a few of its [rows, T] temporaries fit in a
-# core's cache. Measured at 1024 x 1000 on this machine's CPU: 2**15-2**17 are best (25-30 %
-# faster than whole-batch passes); much smaller chunks pay torch's per-call overhead instead.
+# Elements per chunk of the windowed-min backward: its working set (the chunk's table and a few
+# buffers per level) stays in a core's cache. Measured at 1024 x 1000 on this machine's CPU:
+# 2**16-2**17 are best; smaller chunks pay torch's per-call overhead (about 45 calls a chunk).
 _CHUNK_ELEMENTS = 1 << 16
 
 
@@ -381,56 +386,149 @@ def _rows(t: Tensor) -> Tensor:
     return t.reshape(-1, t.shape[-1])
 
 
-def _window_min_weights(out: Tensor, grad: Tensor, levels: list[Tensor], plan: _Plan, T: int) -> Tensor:
-    """Gradient of the windowed min for the padded level-0 samples (see :class:`_WindowMin`)."""
-    # Masks of the table, as floats (comparisons written into float tensors, no casts):
-    # whether each half of a run holds the run's min (both do on a tie).
-    halves = []
-    for k in range(1, len(levels)):
-        h = 1 << (k - 1)
-        child = levels[k - 1]
-        a, b = child[..., :-h], child[..., h:]
-        halves.append((torch.le(a, b, out=torch.empty_like(a)), torch.le(b, a, out=torch.empty_like(a))))
-    # Counts of samples equal to each run's min (padding counts 0).
-    c = torch.zeros_like(levels[0])
-    n_core = plan.last - plan.first + 1
-    c[..., plan.pad_l : plan.pad_l + n_core] = 1.0
-    counts = [c]
-    for k, (left, right) in enumerate(halves, start=1):
-        h = 1 << (k - 1)
-        counts.append(torch.addcmul(counts[-1][..., :-h] * left, counts[-1][..., h:], right))
-    hits = []
-    total = torch.zeros_like(out)
-    for k, where in plan.blocks:
-        blk = plan.block(levels[k], where, T)
-        hit = torch.eq(blk, out, out=torch.empty_like(out))
-        if not (isinstance(where, int) or where[1] is None):
-            hit *= where[1]
-        hits.append(hit)
-        total.addcmul_(hit, plan.block(counts[k], where, T))
-    share = grad / total.clamp(min=1.0)  # total = 0 only for an empty window: no gradient
-    # Weights from the top level down: a level's weights are its parents' (through the
-    # masks) plus the windows' own blocks at that level.
-    digits = dict(zip((k for k, _ in plan.blocks), zip(plan.blocks, hits)))
-    w = None
-    for k in range(len(levels) - 1, -1, -1):
-        if w is None:
-            below = torch.zeros_like(levels[k])
-        else:
-            h = 1 << k
-            left, right = halves[k]
-            below = torch.empty_like(levels[k])
-            torch.mul(w, left, out=below[..., :-h])
-            below[..., -h:] = 0.0
-            below[..., h:].addcmul_(w, right)
-        if k in digits:
-            (_, where), hit = digits[k]
+class _MinBackward:
+    """Gradient of the windowed min for chunks of rows (see :class:`_WindowMin`).
+
+    A chunk's masks, counts and weights live in flat buffers of ``n * S`` elements (``n`` rows,
+    ``S`` the padded trace length): every table level keeps the row stride ``S``, so a run and
+    its halves are one shift apart in a contiguous buffer and each pass is a single 1-D
+    operation (faster than strided 2-D ones, and no fills at the row ends). Columns past a
+    level's width hold junk that never reaches a valid column: masks are 0 there (never
+    written), counts and weights finite. Buffers are zeroed once per backward and reused by
+    every chunk. Counts are small integers and every weight is the same sum in the same order
+    as in one whole-batch pass, so chunking changes no bit of the result.
+    """
+
+    def __init__(self, levels: list[Tensor], plan: _Plan, T: int, rows: int) -> None:
+        self.plan, self.T = plan, T
+        self.widths = [t.shape[-1] for t in levels]
+        self.S = S = self.widths[0]
+        n_core = plan.last - plan.first + 1
+        self.core = slice(plan.pad_l, plan.pad_l + n_core)
+
+        def zeros(width: int = S) -> Tensor:
+            return torch.zeros(rows, width, dtype=levels[0].dtype, device=levels[0].device)
+
+        # Level 0 counts: 1 per sample of x, 0 per padding sample; the same for every chunk.
+        self.ones = zeros()
+        self.ones[:, self.core] = 1.0
+        # Masks of the table, as floats (comparisons written into float tensors: bool tensors
+        # are several times slower on a CPU): whether each half of a run holds the run's min
+        # (both do on a tie).
+        self.left = [None] + [zeros() for _ in levels[1:]]
+        self.right = [None] + [zeros() for _ in levels[1:]]
+        self.counts = (zeros(), zeros())
+        # Weights: two buffers for the levels in turn, and the top level's own, which is zero
+        # outside the windows' blocks for good.
+        self.weights = (zeros(), zeros(), zeros())
+        self.digits = {k: where for k, where in plan.blocks}
+        self.hits = {k: zeros(T) for k in self.digits}
+        self.share = zeros(T)
+        # Columns of each level whose run holds a sample of x (the others are all padding:
+        # count 0, masks 0); with no tie below a level, a run's count is 1 there and 0 elsewhere.
+        self.cols = [
+            (max(0, plan.pad_l - (1 << k) + 1), min(w, plan.pad_l + n_core))
+            for k, w in enumerate(self.widths)
+        ]
+        self.real = {}
+        for k, where in self.digits.items():
             if isinstance(where, int):
-                below[..., where : where + T].addcmul_(share, hit)
-            else:
-                below.index_add_(-1, where[0], share * hit)
-        w = below
-    return w
+                p = torch.arange(where, where + T, device=levels[0].device)
+                lo, hi = self.cols[k]
+                self.real[k] = ((p >= lo) & (p < hi)).to(levels[0].dtype)
+        # The test for ties (one dot product per level) reads the masks back on the host: on a
+        # CPU only, where that is no sync.
+        self.find_ties = levels[0].device.type == "cpu"
+
+    def _grid(self, buf: Tensor, n: int) -> Tensor:
+        return buf.view(-1)[: n * self.S].view(n, self.S)
+
+    def _block(self, buf: Tensor, n: int, k: int) -> Tensor:
+        """The level-``k`` runs of the windows of ``n`` rows, in a flat buffer."""
+        where = self.digits[k]
+        if isinstance(where, int):
+            return self._grid(buf, n)[:, where : where + self.T]
+        return self._grid(buf, n).index_select(-1, where[0])
+
+    def run(self, out: Tensor, grad: Tensor, levels: list[Tensor], dest: Tensor) -> None:
+        """Write the gradient of the chunk's rows of x (``dest``: x's trimmed samples)."""
+        n, plan, T, digits = out.shape[0], self.plan, self.T, self.digits
+        N = n * self.S
+        total = None
+        # Counts of the samples equal to each run's min go up the table; each window adds those
+        # of its blocks that hold its min.
+        # While no level has a tie (random data, often), every count is 1 or 0 and is not
+        # computed: ``c`` is None.
+        c = None if self.find_ties else self.ones.view(-1)[:N]
+        for k in range(len(levels)):
+            if k:
+                h, (lo, hi) = 1 << (k - 1), self.cols[k]
+                a, b = levels[k - 1][:, lo:hi], levels[k - 1][:, lo + h : hi + h]
+                left, right = self.left[k].view(-1)[:N], self.right[k].view(-1)[:N]
+                torch.le(a, b, out=self._grid(left, n)[:, lo:hi])
+                torch.le(b, a, out=self._grid(right, n)[:, lo:hi])
+                if c is None and torch.dot(left, right).item() > 0:
+                    # The first tie: level k - 1's counts, 1 on its runs with a sample of x.
+                    if k == 1:
+                        c = self.ones.view(-1)[:N]
+                    else:
+                        prev_l, prev_r = self.left[k - 1].view(-1), self.right[k - 1].view(-1)
+                        c = torch.add(prev_l[:N], prev_r[:N], out=self.counts[k % 2].view(-1)[:N])
+                if c is not None:
+                    up = self.counts[(k + 1) % 2].view(-1)[:N]
+                    torch.mul(c[: N - h], left[: N - h], out=up[: N - h])
+                    up[: N - h].addcmul_(c[h:], right[: N - h])
+                    c = up
+            if k in digits:
+                where = digits[k]
+                hit = torch.eq(plan.block(levels[k], where, T), out, out=self.hits[k][:n])
+                if not isinstance(where, int) and where[1] is not None:
+                    hit *= where[1]
+                if c is not None:
+                    count = self._block(c, n, k)
+                elif k in self.real:
+                    count = self.real[k]
+                else:  # no padding (non-uniform windows): every run holds samples of x
+                    count = torch.ones_like(hit[:1])
+                if total is None:
+                    total = torch.mul(hit, count, out=self.share[:n])
+                else:
+                    total.addcmul_(hit, count)
+        assert total is not None
+        if plan.empty_windows:  # their total is 0 (and their gradient too)
+            total.clamp_(min=1.0)
+        share = torch.div(grad, total, out=total)
+        # Weights from the top level down: a level's weights are its parents' (through the
+        # masks) plus the windows' own blocks at that level.
+        w = None
+        for k in range(len(levels) - 1, -1, -1):
+            if w is None:  # the top level: only the windows' blocks
+                w = self.weights[2].view(-1)[:N]
+                self._scatter(w, n, k, share, first=True)
+                continue
+            h = 1 << k
+            below = self.weights[k % 2].view(-1)[:N]
+            # Past the parent level's width, w is finite and the left mask 0: below's tail
+            # (no left parent) gets exact zeros before its right parents are added.
+            torch.mul(w, self.left[k + 1].view(-1)[:N], out=below)
+            below[h:].addcmul_(w[: N - h], self.right[k + 1].view(-1)[: N - h])
+            if k in digits:
+                self._scatter(below, n, k, share, first=False)
+            w = below
+        dest.copy_(self._grid(w, n)[:, self.core])
+
+    def _scatter(self, w: Tensor, n: int, k: int, share: Tensor, first: bool) -> None:
+        """Add each window's share to its level-``k`` block (``first``: ``w`` is 0 there)."""
+        where, hit = self.digits[k], self.hits[k][:n]
+        if not isinstance(where, int):
+            grid = self._grid(w, n)
+            if first:
+                grid.zero_()
+            grid.index_add_(-1, where[0], share * hit)
+        elif first:
+            torch.mul(share, hit, out=self._grid(w, n)[:, where : where + self.T])
+        else:
+            self._grid(w, n)[:, where : where + self.T].addcmul_(share, hit)
 
 
 def window_lse(x: Tensor, win: Window) -> Tensor:

@@ -183,11 +183,29 @@ def _naive_window_min_grad(x: np.ndarray, lo, hi, g: np.ndarray) -> np.ndarray:
     return out
 
 
+def _window_min_input(data: str, rng: np.random.Generator, n: int) -> np.ndarray:
+    if data == "ties":  # many ties, infinite ones too
+        x = rng.integers(-2, 3, size=(2, 3, n)).astype(np.float64)
+        x[0, 0, 5:9] = math.inf  # infinite ties share like finite ones
+        return x
+    # Distinct values: the backward's tie-free path (no counts), and where one tie appears
+    # only between far samples (a high table level) or only at an infinite end, its switch
+    # to counts at that level.
+    x = rng.permutation(2 * 3 * n).reshape(2, 3, n).astype(np.float64)
+    if data == "far tie":
+        x[:, :, 30] = x[:, :, 3]
+    elif data == "inf end":
+        x[0, :, -1] = math.inf
+        x[1, :, 0] = math.inf
+    return x
+
+
+@pytest.mark.parametrize("data", ["ties", "distinct", "far tie", "inf end"])
 @pytest.mark.parametrize("chunk", [None, 1])  # the backward's row chunks: default, one row each
 @pytest.mark.parametrize("uniform", [True, False])
 @pytest.mark.parametrize("a, b", [(0, 2), (0, 37), (3, 9), (0, math.inf), (40, 50)])
-def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b, chunk, monkeypatch):
-    """The custom backward against a per-window loop, on many ties."""
+def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b, chunk, data, monkeypatch):
+    """The custom backward against a per-window loop, with and without ties."""
     from stl.backends import _torch_windows as TW
 
     if chunk is not None:
@@ -196,8 +214,7 @@ def test_window_min_backward_splits_ties_like_the_definition(uniform, a, b, chun
     rng = np.random.default_rng(7)
     n = 45
     time = np.arange(n) * 1.0 if uniform else np.cumsum(rng.choice([0.5, 1.0, 1.5], n))
-    x = rng.integers(-2, 3, size=(2, 3, n)).astype(np.float64)
-    x[0, 0, 5:9] = math.inf  # infinite ties share like finite ones
+    x = _window_min_input(data, rng, n)
     g = rng.normal(size=x.shape)
     for past in (False, True):
         win = TW.time_window(time, a, b, past)
