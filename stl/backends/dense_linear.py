@@ -29,7 +29,7 @@ breakpoint, where a window stops reaching the trace (to ``+-inf``).
   version of the identity in ``docs/semantics.md``, "Algorithms"); since is the mirror image.
 
 The sample times are always breakpoints: the result is read off there (``breakpoints=True``
-gives every breakpoint). Batched signals share the union of their rows' crossing points. The
+gives every breakpoint, :func:`signal` the whole signal, readable at any time). Batched signals share the union of their rows' crossing points. The
 tolerance ``eps`` of ``docs/semantics.md`` applies as elsewhere: a window end within ``eps`` of
 a breakpoint counts as on it, and no two breakpoints are closer than ``eps``.
 
@@ -56,7 +56,7 @@ from stl.backends._windows import range_reduce, since_unbounded, time_tolerance,
 from stl.backends.dense import checked_trace, refuse_sample_operators
 from stl.errors import STLError
 
-__all__ = ["Linear", "refuse_nonlinear", "robustness"]
+__all__ = ["Linear", "refuse_nonlinear", "robustness", "signal"]
 
 _INF = math.inf
 
@@ -69,10 +69,22 @@ class Linear:
     that products and quotients by it stay linear.
     """
 
-    __slots__ = ("b", "const", "hi", "lo", "pt")
+    __slots__ = ("b", "const", "hi", "lo", "pt", "time")
 
-    def __init__(self, b: np.ndarray, pt: Any, lo: Any, hi: Any, const: bool = False) -> None:
+    def __init__(self, b: np.ndarray, pt: Any, lo: Any, hi: Any, const: bool = False,
+                 time: np.ndarray | None = None) -> None:
         self.b, self.pt, self.lo, self.hi, self.const = b, pt, lo, hi, const
+        self.time = time  # the sample times, on a result of signal()
+
+    def at(self, times: Any) -> np.ndarray:
+        """The values at ``times`` (in ``[b_0, b_last]``): a breakpoint's own value within
+        ``eps`` of it (docs/semantics.md), the piece's line elsewhere. ``float64 [..., Q]``."""
+        q = np.asarray(times, dtype=np.float64)
+        if q.ndim != 1 or not np.all((q >= self.b[0]) & (q <= self.b[-1])):
+            raise STLError(f"times must be a 1-D array inside [{self.b[0]!r}, {self.b[-1]!r}]")
+        eps = 0.0 if self.time is None else time_tolerance(self.time)
+        with np.errstate(invalid="ignore"):
+            return np.array(_at(self, q, eps), dtype=np.float64)
 
     def map(self, fn, const: bool | None = None) -> Linear:
         """``fn`` applied to every value and limit (exact for an affine ``fn``)."""
@@ -141,19 +153,34 @@ def robustness(formula: S.Formula, signals: Mapping[str, Any], time: Any = None,
         >>> t.tolist(), rho.tolist()  # the zero crossing at t = 0.5 is a breakpoint
         ([0.0, 0.5, 2.0], [1.0, 0.0, -3.0])
     """
+    out = signal(formula, signals, time, dt=dt)
+    if breakpoints:
+        return out.b.copy(), np.array(out.pt, dtype=np.float64)
+    return np.array(out.pt[..., np.searchsorted(out.b, out.time)], dtype=np.float64)
+
+
+def signal(formula: S.Formula, signals: Mapping[str, Any], time: Any = None, *,
+           dt: float | None = None) -> Linear:
+    """The whole robustness signal of ``formula`` under linear interpolation.
+
+    Arguments and errors as :func:`robustness`. The result holds every breakpoint (the zero
+    crossings among them), the value at each, and the one-sided limits of each piece; read it
+    at any times with :meth:`Linear.at`.
+
+    Example:
+        >>> from stl import parse
+        >>> rho = signal(parse("F[1,1](x > 0)"), {"x": [0.0, 2.0, 4.0]}, [0.0, 2.0, 4.0])
+        >>> rho.at([0.0, 0.5, 2.5, 3.0, 3.5]).tolist()  # x(t + 1); empty window past t = 3
+        [1.0, 1.5, 3.5, 4.0, -inf]
+    """
     refuse_nonlinear(formula)
     shape, t = checked_trace(formula, signals, time, dt)
-    n = shape[-1]
     arrays = {k: np.asarray(signals[k], dtype=np.float64) for k in formula.signals}
     ctx = _Ctx(t, arrays)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        out: Linear = LINEAR.evaluate(formula, ctx)
-    batch = shape[:-1]
-    if breakpoints:
-        out = _with_zeros(out, ctx.eps)
-        return out.b.copy(), np.array(np.broadcast_to(out.pt, batch + out.b.shape), dtype=np.float64)
-    at = out.pt[..., np.searchsorted(out.b, t)]
-    return np.array(np.broadcast_to(at, batch + (n,)), dtype=np.float64)
+        out = _with_zeros(LINEAR.evaluate(formula, ctx), ctx.eps)
+    pt, lo, hi = (np.broadcast_to(v, shape[:-1] + v.shape[-1:]) for v in (out.pt, out.lo, out.hi))
+    return Linear(out.b, pt, lo, hi, out.const, time=t)
 
 
 class _Ctx:

@@ -4,6 +4,7 @@ backend against a fine-grid reference, itself on refined traces, and stlrom's LI
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -72,6 +73,26 @@ def test_more_samples_on_the_same_lines_change_nothing(phi, trace, k):
     same_inf = np.isinf(want) & (got == want)
     assert (same_inf | np.isclose(got, want, rtol=1e-9, atol=1e-9)).all(), (
         f"{phi}\n{got.tolist()}\n{want.tolist()}")
+
+
+@SETTINGS
+@given(formulas(max_leaves=5, equality=True, linear=True), traces(min_len=2, max_len=8, uniform=False),
+       st.lists(st.integers(1, 9999), min_size=1, max_size=5))
+def test_the_signal_between_samples(phi, trace, where):
+    """The whole signal (breakpoints, values, one-sided limits), read at times between the
+    samples, equals the robustness at those times made samples (their values on the lines)."""
+    signals, time = trace
+    # Fractions of the span: on a breakpoint or far (>> eps) from every one.
+    q = np.unique(time[0] + (time[-1] - time[0]) * np.asarray(where) / 10000)
+    q = q[~np.isin(q, time)]
+    assume(q.size)
+    want = linear.signal(phi, signals, time).at(q)
+    fine = np.union1d(time, q)
+    got = linear.robustness(phi, {n: np.interp(fine, time, v) for n, v in signals.items()}, fine)
+    got = got[np.searchsorted(fine, q)]
+    same_inf = np.isinf(want) & (got == want)
+    assert (same_inf | np.isclose(got, want, rtol=1e-9, atol=1e-9)).all(), (
+        f"{phi} at {q.tolist()}\n{got.tolist()}\n{want.tolist()}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -222,9 +243,44 @@ _future = st.recursive(
         st.builds(S.Eventually, inner, intervals(allow_unbounded=False))),
     max_leaves=4,
 )
+
+
+def _form(e: S.Expr) -> tuple[Fraction, ...]:
+    """An affine expression as exact coefficients ``(x, y, 1)``."""
+    if isinstance(e, S.Var):
+        return (Fraction(1), Fraction(0), Fraction(0)) if e.name == "x" else (Fraction(0), Fraction(1), Fraction(0))
+    if isinstance(e, S.Const):
+        return (Fraction(0), Fraction(0), Fraction(e.value))
+    if isinstance(e, S.Neg):
+        return tuple(-c for c in _form(e.arg))
+    if e.op == "*":
+        return tuple(Fraction(e.left.value) * c for c in _form(e.right))
+    sign = 1 if e.op == "+" else -1
+    return tuple(a + sign * b for a, b in zip(_form(e.left), _form(e.right)))
+
+
+def _stlrom_safe(phi: S.Formula) -> bool:
+    """Away from two stlrom bugs (docs/peers.md): no predicate constant in exact arithmetic
+    (``x < x``, ``0.5 < -1``: stlrom's until with a lower bound > 0 mis-evaluates them,
+    test_stlrom_until_of_a_constant_operand), and no two different predicates with the same
+    robustness in exact arithmetic (stlrom's and/or of two lines equal up to rounding is
+    wrong, test_stlrom_and_of_lines_equal_up_to_rounding)."""
+    seen: dict[tuple[Fraction, ...], str] = {}
+    for node in phi.walk():
+        if not isinstance(node, S.Compare):
+            continue
+        diff = tuple(a - b for a, b in zip(_form(node.left), _form(node.right)))
+        if diff[:2] == (0, 0):
+            return False
+        for form in (diff, tuple(-c for c in diff)):
+            if seen.setdefault(form, str(node)) != str(node):
+                return False
+    return True
+
+
 # At least one window, so that the interpolation matters.
 _windowed = st.builds(lambda op, f, iv: op(f, iv), st.sampled_from([S.Always, S.Eventually]),
-                      _future, intervals(allow_unbounded=False))
+                      _future, intervals(allow_unbounded=False)).filter(_stlrom_safe)
 
 
 @st.composite
@@ -290,13 +346,70 @@ _boolean = st.recursive(
 @needs_stlrom
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_boolean, _boolean, st.sampled_from([0.0, 0.5, 1.0, 2.0]),
-       st.sampled_from([0.0, 0.5, 1.5, 3.0]), _rough_traces())
+       st.sampled_from([0.5, 1.5, 3.0]), _rough_traces())
 def test_stlrom_linear_until_matches(left, right, lo, width, trace):
     """Dense until on piecewise-linear operands (their running inf meets the right operand
-    between samples): stlrom's segment sweep and ours agree."""
+    between samples): stlrom's segment sweep and ours agree (windows of positive length:
+    stlrom's ``U[a,a]`` is wrong, test_stlrom_until_over_a_point_window)."""
     signals, time = trace
     phi = S.Until(left, right, S.Interval(lo, lo + width))
+    assume(_stlrom_safe(phi))
     peer = _stlrom_linear(phi, signals, time)
     mask = P.interior_mask(phi, time, open_end=True) & ~np.isnan(peer)
     ours = linear.robustness(phi, signals, time)
     np.testing.assert_allclose(ours[mask], peer[mask], rtol=1e-9, atol=1e-9, err_msg=str(phi))
+
+
+@needs_stlrom
+def test_stlrom_and_of_lines_equal_up_to_rounding():
+    """``y < 0`` and ``-x >= y - x`` are both ``-y``, but ``(-x) - (y - x)`` rounds: stlrom
+    intersects the two almost parallel lines (dividing by a slope difference of ~1e-16) and
+    returns values far from both; ours is ``-y``."""
+    phi = parse("y < 0 & -x >= y - x")
+    signals = {"x": [2.73, -1.33, 0.7, 1.81, 0.19, -1.49, -1.84, -0.92, 0.44],
+               "y": [0.79, 0.86, 1.39, -2.37, -1.32, -0.87, -2.34, 3.48, -0.99]}
+    time = np.array([14.42, 15.355, 16.326, 16.439, 17.316, 18.299, 19.261, 19.495, 20.47])
+    ours = linear.robustness(phi, signals, time)
+    np.testing.assert_allclose(ours, -np.array(signals["y"]), rtol=1e-12)
+    peer = P.stlrom_robustness(phi, signals, time, interpol="LINEAR")
+    np.testing.assert_allclose(peer[:6], ours[:6], rtol=1e-12)
+    assert ours[6] == 2.34 and peer[6] < -4.5, peer.tolist()  # both operands are 2.34 there
+
+
+@needs_stlrom
+def test_stlrom_until_of_a_constant_operand():
+    """``x < x`` is the constant 0; stlrom's until with a lower bound > 0 over it returns
+    values below both operands' range (ours: ``min(inf of 2x over [t, t+1], 0)``)."""
+    phi = parse("(x >= -x) U[1,1] (x < x)")
+    x = np.array([-0.67, 1.14, -2.66, -0.13, 1.62, -0.58, -0.34, 2.02, 0.26, 1.45, -3.16, -2.82,
+                  2.26, -0.68, 4.5, -2.68, -1.0, 0.71, 1.77])
+    time = np.array([0.594, 0.797, 1.247, 2.232, 2.559, 2.921, 3.078, 3.489, 3.901, 4.751, 5.678,
+                     6.647, 7.276, 7.789, 8.678, 8.957, 9.5, 10.2, 10.9])
+    ours = linear.robustness(phi, {"x": x}, time)
+    assert ours[14] == pytest.approx(-5.36)  # 2 x(8.957), the lowest point of [8.678, 9.678]
+    peer = P.stlrom_robustness(phi, {"x": x}, time, interpol="LINEAR")
+    assert peer[14] < -40, peer.tolist()
+    assert (ours[:14] == pytest.approx(peer[:14], abs=1e-9))
+
+
+@needs_stlrom
+def test_stlrom_until_over_a_point_window():
+    """``p U[a,a] q`` is ``min(inf of p over [t, t+a], q(t+a))``; stlrom's value at t = 7.512
+    is far below it (ours equals a brute-force evaluation on a grid of 1e-6)."""
+    phi = parse("(x < 4*y) U[0.5,0.5] (-0.5*y >= -3)")
+    signals = {"x": [2.26, -0.16, -2.1, 1.61, 1.18, 0.38, 0.93, -1.54, -0.55, -0.24, 0.99, 0.04,
+                     -1.47, 0.64, 0.7, -1.91],
+               "y": [-1.32, 1.75, -1.17, 0.8, 3.57, -0.1, -3.21, 2.55, -0.08, -0.18, 4.42,
+                     -0.44, -4.22, -0.12, -1.9, 1.13]}
+    time = np.array([0.576, 1.48, 2.329, 2.481, 3.252, 3.842, 4.332, 5.302, 5.577, 6.515, 7.512,
+                     7.857, 8.82, 9.091, 9.812, 10.471])
+    ours = linear.robustness(phi, signals, time)
+    grid = np.linspace(time[10], time[10] + 0.5, 500001)
+    p = 4 * np.interp(grid, time, signals["y"]) - np.interp(grid, time, signals["x"])
+    q_end = 3 - 0.5 * np.interp(time[10] + 0.5, time, signals["y"])
+    assert ours[10] == pytest.approx(min(p.min(), q_end), abs=1e-6)
+    peer = P.stlrom_robustness(phi, signals, time, interpol="LINEAR")
+    assert peer[10] < ours[10] - 5, peer.tolist()
+    assert P.stlrom_robustness(parse("(x < 4*y) U[0.5,0.6] (-0.5*y >= -3)"), signals, time,
+                               interpol="LINEAR")[10] == pytest.approx(
+        linear.robustness(parse("(x < 4*y) U[0.5,0.6] (-0.5*y >= -3)"), signals, time)[10])
