@@ -262,19 +262,18 @@ def _form(e: S.Expr) -> tuple[Fraction, ...]:
 def _stlrom_safe(phi: S.Formula) -> bool:
     """Away from two stlrom bugs (docs/peers.md): no predicate constant in exact arithmetic
     (``x < x``, ``0.5 < -1``: stlrom's until with a lower bound > 0 mis-evaluates them,
-    test_stlrom_until_of_a_constant_operand), and no two different predicates with the same
-    robustness in exact arithmetic (stlrom's and/or of two lines equal up to rounding is
-    wrong, test_stlrom_and_of_lines_equal_up_to_rounding)."""
-    seen: dict[tuple[Fraction, ...], str] = {}
+    test_stlrom_until_of_a_constant_operand), and no two predicates with the same robustness
+    (or opposite ones) in exact arithmetic: stlrom's and/or of two lines equal up to rounding is
+    wrong (test_stlrom_and_of_lines_equal_up_to_rounding), and so is its until where both
+    operands follow the same line (test_stlrom_until_of_operands_on_one_line)."""
+    seen: set[tuple[Fraction, ...]] = set()
     for node in phi.walk():
         if not isinstance(node, S.Compare):
             continue
         diff = tuple(a - b for a, b in zip(_form(node.left), _form(node.right)))
-        if diff[:2] == (0, 0):
+        if diff[:2] == (0, 0) or diff in seen:
             return False
-        for form in (diff, tuple(-c for c in diff)):
-            if seen.setdefault(form, str(node)) != str(node):
-                return False
+        seen |= {diff, tuple(-c for c in diff)}
     return True
 
 
@@ -345,14 +344,14 @@ _boolean = st.recursive(
 
 @needs_stlrom
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(_boolean, _boolean, st.sampled_from([0.0, 0.5, 1.0, 2.0]),
-       st.sampled_from([0.5, 1.5, 3.0]), _rough_traces())
-def test_stlrom_linear_until_matches(left, right, lo, width, trace):
+@given(_boolean, _boolean, st.sampled_from([0.0, 0.5, 1.5, 3.0]), _rough_traces())
+def test_stlrom_linear_until_matches(left, right, width, trace):
     """Dense until on piecewise-linear operands (their running inf meets the right operand
-    between samples): stlrom's segment sweep and ours agree (windows of positive length:
-    stlrom's ``U[a,a]`` is wrong, test_stlrom_until_over_a_point_window)."""
+    between samples): stlrom's segment sweep and ours agree, for windows ``[0, b]``; stlrom's
+    until with a lower bound ``a > 0`` is wrong at some samples
+    (test_stlrom_until_with_a_positive_lower_bound), ours is checked against the reference."""
     signals, time = trace
-    phi = S.Until(left, right, S.Interval(lo, lo + width))
+    phi = S.Until(left, right, S.Interval(0.0, width))
     assume(_stlrom_safe(phi))
     peer = _stlrom_linear(phi, signals, time)
     mask = P.interior_mask(phi, time, open_end=True) & ~np.isnan(peer)
@@ -393,9 +392,10 @@ def test_stlrom_until_of_a_constant_operand():
 
 
 @needs_stlrom
-def test_stlrom_until_over_a_point_window():
+def test_stlrom_until_with_a_positive_lower_bound():
     """``p U[a,a] q`` is ``min(inf of p over [t, t+a], q(t+a))``; stlrom's value at t = 7.512
-    is far below it (ours equals a brute-force evaluation on a grid of 1e-6)."""
+    is far below it (ours equals a brute-force evaluation on a grid of 1e-6). Windows
+    ``[a, b]``, ``b > a > 0``, go wrong too (below)."""
     phi = parse("(x < 4*y) U[0.5,0.5] (-0.5*y >= -3)")
     signals = {"x": [2.26, -0.16, -2.1, 1.61, 1.18, 0.38, 0.93, -1.54, -0.55, -0.24, 0.99, 0.04,
                      -1.47, 0.64, 0.7, -1.91],
@@ -413,3 +413,35 @@ def test_stlrom_until_over_a_point_window():
     assert P.stlrom_robustness(parse("(x < 4*y) U[0.5,0.6] (-0.5*y >= -3)"), signals, time,
                                interpol="LINEAR")[10] == pytest.approx(
         linear.robustness(parse("(x < 4*y) U[0.5,0.6] (-0.5*y >= -3)"), signals, time)[10])
+    phi = parse("-0.5 * 0.5 >= -0.5 * x - (y + -1) U[0.5, 1] 0 < x")
+    x = np.array([-0.38, -1.4, 2.14, 0.34, -1.51, -1.69, -1.61, 3.33, -1.17, 4.73, 0.08])
+    y = np.array([1.27, -1.49, -0.85, 1.19, -2.8, -2.61, -1.94, 1.97, 0.95, 1.05, 2.06])
+    time = np.array([7.742, 7.966, 8.911, 9.855, 10.094, 10.888, 11.35, 11.611, 12.203, 12.703,
+                     13.321])
+    k = 7  # t = 11.611
+    grid = np.linspace(time[k], time[k] + 1, 1000001)
+    gx, gy = np.interp(grid, time, x), np.interp(grid, time, y)
+    inside = grid >= time[k] + 0.5 - 1e-12
+    brute = np.max(np.minimum(gx, np.minimum.accumulate(0.5 * gx + gy - 1.25))[inside])
+    ours = linear.robustness(phi, {"x": x, "y": y}, time)
+    assert ours[k] == pytest.approx(brute, abs=1e-5)
+    peer = P.stlrom_robustness(phi, {"x": x, "y": y}, time, interpol="LINEAR")
+    assert abs(peer[k] - ours[k]) > 0.05, peer.tolist()
+
+
+@needs_stlrom
+def test_stlrom_until_of_operands_on_one_line():
+    """``2 * y >= x`` in both operands: where it is the smaller side of both, the until's
+    operands follow one line, and stlrom's value is off (ours equals a brute-force evaluation)."""
+    phi = parse("(2 * y >= x & y + y < -x) U[0, 0.5] (y < x & 2 * y >= x)")
+    signals = {"x": [0.25, -0.26, 1.28, 0.21, -1.07, 0.72, 2.61, 1.89, -1.41, -2.53],
+               "y": [-1.25, 0.08, -4.65, -0.44, -2.49, -1.46, -1.09, -0.63, 0.82, 2.09]}
+    time = np.array([0.125, 0.337, 1.041, 1.723, 2.377, 2.823, 3.82, 4.803, 5.52, 6.205])
+    grid = np.linspace(time[1], time[1] + 0.5, 500001)
+    x, y = np.interp(grid, time, signals["x"]), np.interp(grid, time, signals["y"])
+    p, q = np.minimum(2 * y - x, -x - 2 * y), np.minimum(x - y, 2 * y - x)
+    brute = np.max(np.minimum(q, np.minimum.accumulate(p)))
+    ours = linear.robustness(phi, signals, time)
+    assert ours[1] == pytest.approx(brute, abs=1e-5)
+    peer = P.stlrom_robustness(phi, signals, time, interpol="LINEAR")
+    assert abs(peer[1] - ours[1]) > 0.1, peer.tolist()
