@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -368,7 +370,7 @@ class _WindowMin(torch.autograd.Function):
         # through memory six times. A GPU takes the batch whole.
         width = max(levels2[0].shape[-1], 1)
         step = max(1, _CHUNK_ELEMENTS // width) if grad.device.type == "cpu" else rows
-        work = _MinBackward(levels2, plan, T, min(step, rows))
+        work = _min_backward(levels2, plan, T, min(step, rows))
         for r in range(0, rows, step):
             sl = slice(r, r + step)
             work.run(out2[sl], grad2[sl], [t[sl] for t in levels2], dest[sl, plan.first : plan.last + 1])
@@ -379,6 +381,37 @@ class _WindowMin(torch.autograd.Function):
 # buffers per level) stays in a core's cache. Measured at 1024 x 1000 on this machine's CPU:
 # 2**16-2**17 are best; smaller chunks pay torch's per-call overhead (about 45 calls a chunk).
 _CHUNK_ELEMENTS = 1 << 16
+
+
+# The backward's buffers (a few MB) are kept per thread for the last few window shapes: a
+# fresh set per call costs more in page faults than the passes that use it (measured: about
+# 1,300 minor faults per windowed min at 1024 x 1000). CPU only, uniform windows, bounded size.
+_WORKSPACES = threading.local()
+_WORKSPACE_SLOTS = 4
+_WORKSPACE_MAX_ELEMENTS = 1 << 23
+
+
+def _min_backward(levels: list[Tensor], plan: _Plan, T: int, rows: int) -> _MinBackward:
+    """A :class:`_MinBackward` for these windows, reused from an earlier call when possible."""
+    like = levels[0]
+    size = rows * like.shape[-1] * (2 * len(levels) + 8)
+    uniform = all(isinstance(where, int) for _, where in plan.blocks)
+    if like.device.type != "cpu" or not uniform or size > _WORKSPACE_MAX_ELEMENTS:
+        return _MinBackward(levels, plan, T, rows)
+    # The geometry (padding, trimming, blocks) fixes every buffer's contents outside the
+    # columns a chunk writes, so equal keys may share the buffers.
+    key = (plan.first, plan.last, plan.pad_l, plan.pad_r, tuple(plan.blocks), plan.empty_windows,
+           T, rows, tuple(t.shape[-1] for t in levels), like.dtype)
+    cache = getattr(_WORKSPACES, "cache", None)
+    if cache is None:
+        cache = _WORKSPACES.cache = OrderedDict()
+    work = cache.pop(key, None)
+    if work is None:
+        work = _MinBackward(levels, plan, T, rows)
+        while len(cache) >= _WORKSPACE_SLOTS:
+            cache.popitem(last=False)
+    cache[key] = work
+    return work
 
 
 def _rows(t: Tensor) -> Tensor:
@@ -439,59 +472,94 @@ class _MinBackward:
         # The test for ties (one dot product per level) reads the masks back on the host: on a
         # CPU only, where that is no sync.
         self.find_ties = levels[0].device.type == "cpu"
+        self._by_rows: dict[int, dict] = {}
 
     def _grid(self, buf: Tensor, n: int) -> Tensor:
         return buf.view(-1)[: n * self.S].view(n, self.S)
 
-    def _block(self, buf: Tensor, n: int, k: int) -> Tensor:
-        """The level-``k`` runs of the windows of ``n`` rows, in a flat buffer."""
+    def _block(self, grid: Tensor, k: int) -> Tensor:
+        """The level-``k`` runs of the windows, from a ``[n, S]`` grid of a level's buffer."""
         where = self.digits[k]
         if isinstance(where, int):
-            return self._grid(buf, n)[:, where : where + self.T]
-        return self._grid(buf, n).index_select(-1, where[0])
+            return grid[:, where : where + self.T]
+        return grid.index_select(-1, where[0])
+
+    def _views(self, n: int) -> dict:
+        """The views of the buffers that a chunk of ``n`` rows uses (built once per ``n``)."""
+        views = self._by_rows.get(n)
+        if views is not None:
+            return views
+        N, K = n * self.S, len(self.widths)
+
+        def flat(buf: Tensor) -> Tensor:
+            return buf.view(-1)[:N]
+
+        ones, counts, weights = flat(self.ones), [flat(b) for b in self.counts], [flat(b) for b in self.weights]
+        left = [None] + [flat(b) for b in self.left[1:]]
+        right = [None] + [flat(b) for b in self.right[1:]]
+        up, down = {}, {}
+        for k in range(1, K):
+            h, (lo, hi) = 1 << (k - 1), self.cols[k]
+            c_in = ones if k == 1 else counts[k % 2]
+            up[k] = (
+                self._grid(left[k], n)[:, lo:hi], self._grid(right[k], n)[:, lo:hi],
+                left[k], right[k], left[k][: N - h], right[k][: N - h],
+                c_in, c_in[: N - h], c_in[h:], counts[(k + 1) % 2], counts[(k + 1) % 2][: N - h],
+            )
+        # Weights: the top level in its own buffer, the others in turn in two.
+        w_buf = {K - 1: weights[2]}
+        for k in range(K - 2, -1, -1):
+            w_buf[k] = weights[k % 2]
+            h = 1 << k
+            down[k] = (w_buf[k + 1], w_buf[k + 1][: N - h], left[k + 1], right[k + 1][: N - h],
+                       w_buf[k], w_buf[k][h:])
+        grids = {k: self._grid(w_buf[k], n) for k in range(K)}
+        views = {
+            "ones": ones, "up": up, "down": down, "hits": {k: b[:n] for k, b in self.hits.items()},
+            "share": self.share[:n], "weights": grids, "final": grids[0][:, self.core],
+            "count": {k: self._grid(up[k][9] if k else ones, n) for k in self.digits},
+        }
+        self._by_rows[n] = views
+        return views
 
     def run(self, out: Tensor, grad: Tensor, levels: list[Tensor], dest: Tensor) -> None:
         """Write the gradient of the chunk's rows of x (``dest``: x's trimmed samples)."""
         n, plan, T, digits = out.shape[0], self.plan, self.T, self.digits
-        N = n * self.S
+        v = self._views(n)
         total = None
         # Counts of the samples equal to each run's min go up the table; each window adds those
-        # of its blocks that hold its min.
-        # While no level has a tie (random data, often), every count is 1 or 0 and is not
-        # computed: ``c`` is None.
-        c = None if self.find_ties else self.ones.view(-1)[:N]
+        # of its blocks that hold its min. While no level has a tie (random data, often), every
+        # count is 1 or 0 and is not computed: ``c`` is None.
+        c = None if self.find_ties else v["ones"]
         for k in range(len(levels)):
             if k:
                 h, (lo, hi) = 1 << (k - 1), self.cols[k]
+                left_out, right_out, left, right, left_lo, right_lo, c_in, c_lo, c_hi, up, up_lo = v["up"][k]
                 a, b = levels[k - 1][:, lo:hi], levels[k - 1][:, lo + h : hi + h]
-                left, right = self.left[k].view(-1)[:N], self.right[k].view(-1)[:N]
-                torch.le(a, b, out=self._grid(left, n)[:, lo:hi])
-                torch.le(b, a, out=self._grid(right, n)[:, lo:hi])
+                torch.le(a, b, out=left_out)
+                torch.le(b, a, out=right_out)
                 if c is None and torch.dot(left, right).item() > 0:
                     # The first tie: level k - 1's counts, 1 on its runs with a sample of x.
-                    if k == 1:
-                        c = self.ones.view(-1)[:N]
-                    else:
-                        prev_l, prev_r = self.left[k - 1].view(-1), self.right[k - 1].view(-1)
-                        c = torch.add(prev_l[:N], prev_r[:N], out=self.counts[k % 2].view(-1)[:N])
+                    if k > 1:
+                        torch.add(v["up"][k - 1][2], v["up"][k - 1][3], out=c_in)
+                    c = c_in
                 if c is not None:
-                    up = self.counts[(k + 1) % 2].view(-1)[:N]
-                    torch.mul(c[: N - h], left[: N - h], out=up[: N - h])
-                    up[: N - h].addcmul_(c[h:], right[: N - h])
+                    torch.mul(c_lo, left_lo, out=up_lo)
+                    up_lo.addcmul_(c_hi, right_lo)
                     c = up
             if k in digits:
                 where = digits[k]
-                hit = torch.eq(plan.block(levels[k], where, T), out, out=self.hits[k][:n])
+                hit = torch.eq(plan.block(levels[k], where, T), out, out=v["hits"][k])
                 if not isinstance(where, int) and where[1] is not None:
                     hit *= where[1]
                 if c is not None:
-                    count = self._block(c, n, k)
+                    count = self._block(v["count"][k], k)
                 elif k in self.real:
                     count = self.real[k]
                 else:  # no padding (non-uniform windows): every run holds samples of x
                     count = torch.ones_like(hit[:1])
                 if total is None:
-                    total = torch.mul(hit, count, out=self.share[:n])
+                    total = torch.mul(hit, count, out=v["share"])
                 else:
                     total.addcmul_(hit, count)
         assert total is not None
@@ -500,35 +568,29 @@ class _MinBackward:
         share = torch.div(grad, total, out=total)
         # Weights from the top level down: a level's weights are its parents' (through the
         # masks) plus the windows' own blocks at that level.
-        w = None
-        for k in range(len(levels) - 1, -1, -1):
-            if w is None:  # the top level: only the windows' blocks
-                w = self.weights[2].view(-1)[:N]
-                self._scatter(w, n, k, share, first=True)
-                continue
-            h = 1 << k
-            below = self.weights[k % 2].view(-1)[:N]
+        top = len(levels) - 1
+        self._scatter(v["weights"][top], top, share, v["hits"][top], first=True)
+        for k in range(top - 1, -1, -1):
+            w, w_lo, left, right_lo, below, below_hi = v["down"][k]
             # Past the parent level's width, w is finite and the left mask 0: below's tail
             # (no left parent) gets exact zeros before its right parents are added.
-            torch.mul(w, self.left[k + 1].view(-1)[:N], out=below)
-            below[h:].addcmul_(w[: N - h], self.right[k + 1].view(-1)[: N - h])
+            torch.mul(w, left, out=below)
+            below_hi.addcmul_(w_lo, right_lo)
             if k in digits:
-                self._scatter(below, n, k, share, first=False)
-            w = below
-        dest.copy_(self._grid(w, n)[:, self.core])
+                self._scatter(v["weights"][k], k, share, v["hits"][k], first=False)
+        dest.copy_(v["final"])
 
-    def _scatter(self, w: Tensor, n: int, k: int, share: Tensor, first: bool) -> None:
-        """Add each window's share to its level-``k`` block (``first``: ``w`` is 0 there)."""
-        where, hit = self.digits[k], self.hits[k][:n]
+    def _scatter(self, grid: Tensor, k: int, share: Tensor, hit: Tensor, first: bool) -> None:
+        """Add each window's share to its level-``k`` block (``first``: ``grid`` is 0 there)."""
+        where = self.digits[k]
         if not isinstance(where, int):
-            grid = self._grid(w, n)
             if first:
                 grid.zero_()
             grid.index_add_(-1, where[0], share * hit)
         elif first:
-            torch.mul(share, hit, out=self._grid(w, n)[:, where : where + self.T])
+            torch.mul(share, hit, out=grid[:, where : where + self.T])
         else:
-            self._grid(w, n)[:, where : where + self.T].addcmul_(share, hit)
+            grid[:, where : where + self.T].addcmul_(share, hit)
 
 
 def window_lse(x: Tensor, win: Window) -> Tensor:
