@@ -40,3 +40,16 @@ def test_script_imports_exist(path, monkeypatch):
 
 def test_scripts_are_found():
     assert len(SCRIPTS) >= 8
+
+
+@pytest.mark.slow
+def test_torch_ab_runs_two_checkouts_side_by_side():
+    # In a subprocess: the script re-imports stl once per checkout.
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "stl_torch_ab.py"), f"{ROOT},{ROOT}",
+           "--rounds", "1", "--batch", "2", "--length", "60"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True).stdout
+    rows = [line for line in out.splitlines() if "backward/forward" in line]
+    assert len(rows) == 6 and all(str(ROOT) in line for line in rows), out
