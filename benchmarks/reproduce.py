@@ -13,6 +13,11 @@ A study that is complete is reused (``--fresh`` reruns it); an interrupted one i
 
     python benchmarks/reproduce.py [--seeds 3] [--plugins platoon,cartpole] [--out runs/reproduce]
         [--address auto] [--cpus-per-trial 1] [--set KEY=VALUE ...] [--fresh] [--write-only]
+        [--reevaluate]
+
+``--reevaluate`` evaluates the complete studies' runs again with this code (``adveval``, in
+place) and rebuilds their tables: for a change of the evaluation that leaves training
+bit-identical.
 """
 
 from __future__ import annotations
@@ -120,6 +125,26 @@ def run_study(plugin: str, out: Path, args: argparse.Namespace) -> float:
     return wall
 
 
+def reevaluate(plugin: str, out: Path) -> None:
+    """Evaluate the study's runs again with this code (``adveval RUN``, in place) and rebuild
+    its tables: for a change of the evaluation that leaves training bit-identical (the runs'
+    checkpoints are kept; their training times are the original ones)."""
+    from adversarial.sweep.study import study, write_study
+
+    runs = sorted(p.parent for p in out.glob("trials/*/config.json"))
+    for run in runs:
+        cmd = [str(Path(sys.executable).with_name("adveval")), str(run)]
+        print("$", " ".join(cmd), flush=True)
+        if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode not in (0, 1):
+            raise SystemExit(f"reproduce: {plugin}: adveval {run} failed")
+    result = study(runs)
+    write_study(result, out, f"{plugin}: {len(result['seeds'])} seeds")
+    saved = out / "reproduce.json"
+    record = json.loads(saved.read_text()) if saved.is_file() else {"wall_seconds": 0.0}
+    record["reevaluated"] = time.strftime("%Y-%m-%d %H:%M")
+    atomic_write_text(saved, json.dumps(record) + "\n")
+
+
 def _seed_run(out: Path, seed: int) -> Path | None:
     for config in sorted(out.glob("trials/*/config.json")):
         if json.loads(config.read_text()).get("seed") == seed:
@@ -147,7 +172,10 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
               f"(about {per_it:.2f} s per iteration); the paper's public code took "
               f"{PAPER_SECONDS_PER_ITERATION} s per iteration"
               + (f" ({paper} iterations in the paper's Appendix B)" if paper else "") + "."
-              + (f" Wall time of the study: {wall:.0f} s." if wall else ""), ""]
+              + (f" Wall time of the study: {wall:.0f} s." if wall else "")
+              + (f" Evaluated again on {_reevaluated(out)} by this code (`--reevaluate`: the "
+                 "evaluation changed, training did not; the checkpoints are the study's)."
+                 if _reevaluated(out) else ""), ""]
     if run is not None:
         figures = Path(args.results).parent / "figures"
         figures.mkdir(parents=True, exist_ok=True)
@@ -266,6 +294,11 @@ def write_readme(rows: list[str], plugins: list[str], path: Path, results: Path,
     _replace_block(path, "\n".join(lines + ["", END]))
 
 
+def _reevaluated(out: Path) -> str:
+    saved = out / "reproduce.json"
+    return json.loads(saved.read_text()).get("reevaluated", "") if saved.is_file() else ""
+
+
 def paper_figures(figures: Path) -> list[str]:
     """The table mapping the paper's figures to the files this run of the studies wrote."""
     lines = ["### The paper's figures and ours", "",
@@ -331,12 +364,16 @@ def main() -> int:
                    help="override a hyperparameter of every run (smoke tests; the tables say so)")
     p.add_argument("--fresh", action="store_true", help="rerun studies that are complete")
     p.add_argument("--write-only", action="store_true", help="only rewrite docs/results.md")
+    p.add_argument("--reevaluate", action="store_true",
+                   help="evaluate the complete studies' runs again with this code, then write")
     args = p.parse_args()
     plugins = args.plugins.split(",") if args.plugins else builtin_plugins()
     sections, rows, done = [], [], []
     for plugin in plugins:
         out = Path(args.out) / plugin
-        if args.write_only:
+        if args.reevaluate and (out / "study.json").is_file():
+            reevaluate(plugin, out)
+        if args.write_only or args.reevaluate:
             saved = out / "reproduce.json"
             wall = json.loads(saved.read_text())["wall_seconds"] if saved.is_file() else 0.0
         else:
