@@ -57,10 +57,12 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/train_speed.py
 
 # Multi-seed studies of every built-in plugin (advsweep --seeds, on a local Ray), written into
-# docs/results.md between its reproduce markers; SEEDS=5 for more.
+# docs/results.md between its reproduce markers; SEEDS=5 for more; ARGS for the script's options,
+# e.g. ARGS="--plugins platoon --set iterations=2 --out /tmp/smoke" for a smoke run.
 SEEDS   ?= 3
+ARGS    ?=
 reproduce: $(VENV)/.installed-test
-	$(BIN)/python benchmarks/reproduce.py --seeds $(SEEDS)
+	$(BIN)/python benchmarks/reproduce.py --seeds $(SEEDS) $(ARGS)
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
