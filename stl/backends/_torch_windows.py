@@ -383,12 +383,13 @@ class _WindowMin(torch.autograd.Function):
 _CHUNK_ELEMENTS = 1 << 16
 
 
-# The backward's buffers (a few MB) are kept per thread for the last few window shapes: a
-# fresh set per call costs more in page faults than the passes that use it (measured: about
-# 1,300 minor faults per windowed min at 1024 x 1000). CPU only, uniform windows, bounded size.
+# The backward's buffers (about 5 MB at 1024 x 1000) are kept per thread for the last few
+# window shapes: a fresh set per call costs more in page faults than the passes that use it
+# (measured: about 1,000-1,300 minor faults per windowed min at 1024 x 1000). CPU only, uniform
+# windows, at most 4 sets of 2**22 elements (16 MB in float32) per thread.
 _WORKSPACES = threading.local()
 _WORKSPACE_SLOTS = 4
-_WORKSPACE_MAX_ELEMENTS = 1 << 23
+_WORKSPACE_MAX_ELEMENTS = 1 << 22
 
 
 def _min_backward(levels: list[Tensor], plan: _Plan, T: int, rows: int) -> _MinBackward:
