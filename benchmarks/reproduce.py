@@ -189,12 +189,15 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
         lines.append(f"Figures: the run with seed {args.seed}, "
                      f"`{' '.join(config.get('command', []))}` (from its config.json).")
         lines.append("")
-        if plugin in FIGURE_SCRIPTS:
+        if plugin in FIGURE_SCRIPTS and not _drawn_after(figures / FIGURE_SCRIPTS[plugin][1],
+                                                         run / "report.json"):
             script, folder = FIGURE_SCRIPTS[plugin]
             cmd = [sys.executable, str(ROOT / script), str(run), "--out", str(figures / folder)]
             print("$", " ".join(cmd[1:]), flush=True)
             if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode != 0:
                 lines += [f"(`{script}` failed on this run; its figures are missing)", ""]
+            else:
+                atomic_write_text(figures / folder / SOURCE, _source(run / "report.json"))
     return lines
 
 
@@ -292,6 +295,20 @@ def write_readme(rows: list[str], plugins: list[str], path: Path, results: Path,
             if (figures / f).is_file():
                 lines.append(f"![{plugin}: {Path(f).stem}]({rel}/{f})")
     _replace_block(path, "\n".join(lines + ["", END]))
+
+
+def _drawn_after(folder: Path, report: Path) -> bool:
+    """Whether ``folder`` holds the figures of this very report (then they are reused)."""
+    source = folder / SOURCE
+    return source.is_file() and source.read_text() == _source(report)
+
+
+def _source(report: Path) -> str:
+    return f"{report.resolve()} {report.stat().st_mtime_ns}\n"
+
+
+# Written next to a figure script's output: the report it was drawn from.
+SOURCE = ".drawn-from"
 
 
 def _reevaluated(out: Path) -> str:
