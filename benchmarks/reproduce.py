@@ -265,6 +265,8 @@ def glance(plugin: str, out: Path) -> list[str]:
         if r["test_set"] == test_set and r["mean"] is not None:
             key = (r["requirement"], r["controller"])
             worst[key] = min(worst.get(key, 1.0), r["mean"])
+    weak = _weak_seeds(out)
+    note = f"; attacker weak on seed {', '.join(map(str, weak))}: an upper bound" if weak else ""
     lines = []
     for req in dict.fromkeys(r for r, _ in worst):
         ours = worst.get((req, DEFENDER), float("nan"))
@@ -273,8 +275,21 @@ def glance(plugin: str, out: Path) -> list[str]:
         theirs = others.get(best, float("nan"))
         verdict = ("tie" if abs(ours - theirs) < 0.005 else "better" if ours > theirs else "worse")
         lines.append(f"| {plugin} | {req} | {len(result['seeds'])} | {ours:.3f} | "
-                     f"{theirs:.3f} ({best}) | {verdict} |")
+                     f"{theirs:.3f} ({best}) | {verdict}{note} |")
     return lines
+
+
+def _weak_seeds(out: Path) -> list[int]:
+    """Seeds whose adapted attacker falsified fewer states than a scripted environment
+    (:attr:`adversarial.score.Score.weak_attacker`)."""
+    from adversarial.score import read_score
+
+    weak = []
+    for config in sorted(out.glob("trials/*/config.json")):
+        score = read_score(config.parent)
+        if score is not None and score.weak_attacker:
+            weak.append(json.loads(config.read_text())["seed"])
+    return sorted(weak)
 
 
 def write_readme(rows: list[str], plugins: list[str], path: Path, results: Path,
