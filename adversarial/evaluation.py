@@ -12,8 +12,8 @@ re-check to the same verdict and robustness with ``stl check scenarios/spec.stl 
 Rows report, per test set, the satisfied fraction, the mean and the minimum of rho.
 
 The attacker with a population of ``K`` members: every state is rolled out against every member
-and the *per-state most violating member* is kept: a member whose rollout violates the spec if
-there is one, and among those (or if none does) the one with the lowest weighted robustness (the
+and the *per-state most violating member* is kept: a member whose rollout violates the spec (a
+requirement the certificate covers, :meth:`System.certified_requirements`) if there is one, and among those (or if none does) the one with the lowest weighted robustness (the
 spec's weights). This is what a test generator does (keep the worst scenario found), and it is stronger than
 any single member; with ``K = 1`` it is the paper's attacker.
 
@@ -152,8 +152,8 @@ def _requirement_scores(system: System, spec: Any, states: torch.Tensor, where: 
 
 
 def _run_pair(system: System, spec: Any, controller: Controller, environment: Environment,
-              initial: torch.Tensor, steps: int, seed: int, members: int, where: str = ""
-              ) -> tuple[dict, Rollout]:
+              initial: torch.Tensor, steps: int, seed: int, members: int, where: str = "",
+              certified: list[str] | None = None) -> tuple[dict, Rollout]:
     gen = torch.Generator(device=initial.device).manual_seed(seed)
     n = initial.shape[0]
     with torch.no_grad():
@@ -163,9 +163,11 @@ def _run_pair(system: System, spec: Any, controller: Controller, environment: En
     if members > 1:
         # Keep, per state, the member whose rollout violates the spec, and among those (or if
         # none does) the one with the lowest weighted robustness: a test generator keeps a
-        # falsifying scenario, whatever its weighted robustness.
+        # falsifying scenario, whatever its weighted robustness. "Violates" counts the certified
+        # requirements: one the certificate does not cover may be violated by every member.
         combined = per_member(combine(spec, scores), members)
-        violated = per_member(torch.stack([v < 0 for v in scores.values()]).any(dim=0), members)
+        counted = [v for k, v in scores.items() if not certified or k in certified]
+        violated = per_member(torch.stack([v < 0 for v in counted]).any(dim=0), members)
         shift = (combined.max() - combined.min() + 1).clamp_min(1)
         rows = torch.where(violated, combined - shift, combined).argmin(dim=0) * n + torch.arange(n, device=initial.device)
         scores = {k: v[rows] for k, v in scores.items()}
@@ -302,7 +304,7 @@ def evaluate(
                 environment, members = adapted.get(cname, (environment, members))
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
                                       config.H_test, config.test_seed + 1, members,
-                                      f"in evaluation ({cname} against {ename})")
+                                      f"in evaluation ({cname} against {ename})", certified)
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
             combined = combine(spec, scores)
             keep = None
