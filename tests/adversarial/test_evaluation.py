@@ -101,7 +101,11 @@ def test_reported_requirements_are_rows_only(toy, toy_spec, fast_config, monkeyp
         evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
 
 
-def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config):
+@pytest.mark.parametrize("certified", [None, ("speed",)])
+def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config, monkeypatch,
+                                                     certified):
+    # "Violating" counts the certified requirements only (all of them by default).
+    monkeypatch.setattr(toy, "certified_requirements", lambda spec: certified, raising=False)
     # Without noise a member acts alike alone and in the population, so they can be compared.
     trainer = Trainer(toy, toy_spec, fast_config("attackers=3", "noise_dim=0"))
     trainer.train()
@@ -115,13 +119,15 @@ def test_population_keeps_the_worst_member_per_state(toy, toy_spec, fast_config)
             w.data, b.data = w.data[k:k + 1], b.data[k:k + 1]
         pair = evaluate(toy, toy_spec, trainer.defender, single, trainer.config).pairs[DEFENDER, ATTACKER]
         combined.append(pair.combined)
-        violated.append(np.stack([r < 0 for r in pair.robustness.values()]).any(axis=0))
+        violated.append(np.stack([r < 0 for k, r in pair.robustness.items()
+                                  if certified is None or k in certified]).any(axis=0))
     combined, violated = np.stack(combined), np.stack(violated)
     # A violating member if there is one, the lowest weighted robustness among the candidates.
     candidates = np.where(violated.any(axis=0), violated, True)
     expected = np.where(candidates, combined, np.inf).min(axis=0)
     np.testing.assert_allclose(kept.combined, expected, rtol=1e-12, atol=1e-12)
-    kept_violated = np.stack([r < 0 for r in kept.robustness.values()]).any(axis=0)
+    kept_violated = np.stack([r < 0 for k, r in kept.robustness.items()
+                              if certified is None or k in certified]).any(axis=0)
     np.testing.assert_array_equal(kept_violated, violated.any(axis=0))
 
 
