@@ -152,8 +152,8 @@ def _requirement_scores(system: System, spec: Any, states: torch.Tensor, where: 
 
 
 def _run_pair(system: System, spec: Any, controller: Controller, environment: Environment,
-              initial: torch.Tensor, steps: int, seed: int, members: int, where: str = "",
-              certified: list[str] | None = None) -> tuple[dict, Rollout]:
+              initial: torch.Tensor, steps: int, seed: int, members: int, where: str,
+              certified: list[str]) -> tuple[dict, Rollout]:
     gen = torch.Generator(device=initial.device).manual_seed(seed)
     n = initial.shape[0]
     with torch.no_grad():
@@ -166,8 +166,7 @@ def _run_pair(system: System, spec: Any, controller: Controller, environment: En
         # falsifying scenario, whatever its weighted robustness. "Violates" counts the certified
         # requirements: one the certificate does not cover may be violated by every member.
         combined = per_member(combine(spec, scores), members)
-        counted = [v for k, v in scores.items() if not certified or k in certified]
-        violated = per_member(torch.stack([v < 0 for v in counted]).any(dim=0), members)
+        violated = per_member(torch.stack([scores[k] < 0 for k in certified]).any(dim=0), members)
         shift = (combined.max() - combined.min() + 1).clamp_min(1)
         rows = torch.where(violated, combined - shift, combined).argmin(dim=0) * n + torch.arange(n, device=initial.device)
         scores = {k: v[rows] for k, v in scores.items()}

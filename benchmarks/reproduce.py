@@ -94,9 +94,10 @@ def builtin_plugins() -> list[str]:
     return sorted({ep.name for ep in eps if ep.group == "adversarial.plugins"})
 
 
-def advsweep() -> str:
-    exe = Path(sys.executable).with_name("advsweep")
-    return str(exe) if exe.exists() else "advsweep"
+def _command(name: str) -> str:
+    """This environment's console script ``name`` (``advsweep``, ``adveval``), else from PATH."""
+    exe = Path(sys.executable).with_name(name)
+    return str(exe) if exe.exists() else name
 
 
 def run_study(plugin: str, out: Path, args: argparse.Namespace) -> float:
@@ -108,9 +109,9 @@ def run_study(plugin: str, out: Path, args: argparse.Namespace) -> float:
     if args.fresh and out.exists():
         shutil.rmtree(out)
     if (out / "sweep.json").is_file():
-        cmd = [advsweep(), "--resume", str(out)]
+        cmd = [_command("advsweep"), "--resume", str(out)]
     else:
-        cmd = [advsweep(), "--plugin", plugin, "--seeds", str(args.seeds), "--seed", str(args.seed),
+        cmd = [_command("advsweep"), "--plugin", plugin, "--seeds", str(args.seeds), "--seed", str(args.seed),
                "--cpus-per-trial", str(args.cpus_per_trial), "--out", str(out)]
         cmd += [a for kv in args.set for a in ("--set", kv)]
     if args.address:
@@ -133,7 +134,7 @@ def reevaluate(plugin: str, out: Path) -> None:
 
     runs = sorted(p.parent for p in out.glob("trials/*/config.json"))
     for run in runs:
-        cmd = [str(Path(sys.executable).with_name("adveval")), str(run)]
+        cmd = [_command("adveval"), str(run)]
         print("$", " ".join(cmd), flush=True)
         if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode not in (0, 1):
             raise SystemExit(f"reproduce: {plugin}: adveval {run} failed")
