@@ -11,7 +11,10 @@ weights each time:
 * the *falsifier copy* (``objective="falsify"``): the same steps minimising
   :func:`~adversarial.objective.falsification` (per rollout, the lowest robustness over the
   requirements and the whole rollout, a falsified rollout's shrunk) on fresh states of the
-  *test* distribution (never the test states themselves: another seed).
+  *test* distribution (never the test states themselves: another seed). The requirements are
+  those evaluation counts as falsified (:func:`~adversarial.system.certified_names`): an
+  uncovered one that nearly every rollout violates (``platoon-energy``'s energy budget) would
+  leave the falsifier with every rollout "falsified" already and nothing to learn about the gap.
 
 The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
 the most violating member, a violating one first), so it is at least as strong as either. Why
@@ -33,7 +36,7 @@ import torch
 from adversarial.config import TrainConfig
 from adversarial.game import Game, attacker_phase
 from adversarial.policies import AttackerPopulation
-from adversarial.system import Controller, System
+from adversarial.system import Controller, System, certified_names
 
 __all__ = ["OBJECTIVES", "adapt_attacker", "adapted_attacker"]
 
@@ -58,7 +61,8 @@ def adapt_attacker(
     ``objective="J"``: :func:`adversarial.game.attacker_phase`, the attacker phase of training,
     minimising J, with a fresh batch of train-split initial states per step.
     ``objective="falsify"``: the same steps minimising
-    :func:`~adversarial.objective.falsification`, on fresh test-split states.
+    :func:`~adversarial.objective.falsification` over the certified requirements
+    (:func:`~adversarial.system.certified_names`), on fresh test-split states.
 
     Args:
         system: the plugin instance.
@@ -80,6 +84,7 @@ def adapt_attacker(
         ValueError: an unknown ``objective``.
         TrainingError: the adaptation diverged (a non-finite objective or gradient).
         NonFiniteError: the plugin produced NaN or infinity.
+        PluginError: the plugin's ``certified_requirements`` is malformed.
     """
     if objective not in OBJECTIVES:
         raise ValueError(f"adapt_attacker: objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
@@ -101,7 +106,8 @@ def adapt_attacker(
                        batches, config.horizon_at(last), generator=noise_gen,
                        temperature=config.temperature_at(last), clip=config.grad_clip,
                        where=f"adapting the attacker to {name or 'a controller'} before evaluation",
-                       falsify=objective == "falsify")
+                       falsify=objective == "falsify",
+                       falsify_requirements=certified_names(system, spec))
     return adapted.requires_grad_(False)
 
 

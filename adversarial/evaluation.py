@@ -64,7 +64,7 @@ from adversarial.policies import (
     DefenderController,
 )
 from adversarial.rollout import Rollout, rollout
-from adversarial.system import Controller, Environment, System, Verdict
+from adversarial.system import Controller, Environment, System, Verdict, certified_names
 
 __all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "satisfied"]
 
@@ -285,7 +285,7 @@ def evaluate(
                                           seed=config.test_seed + 7, name=cname)
             adapted[cname] = (AttackerEnvironment(_float64(population)), population.members)
 
-    certified = _certified_requirements(system, spec)
+    certified = certified_names(system, spec)
     reported = system.report_requirements(spec)
     if reported is not None:
         clash = sorted(set(reported.names) & set(spec.names))
@@ -328,18 +328,3 @@ def evaluate(
                       list(reported.names) if reported is not None else [],
                       [] if certified == list(spec.names) else certified)
 
-
-def _certified_requirements(system: System, spec: Any) -> list[str]:
-    """The checked names of :meth:`System.certified_requirements` (all of ``spec``'s if ``None``)."""
-    names = system.certified_requirements(spec)
-    if names is None:
-        return list(spec.names)
-    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
-        raise PluginError(f"plugin '{system.name}': certified_requirements() must return requirement "
-                          f"names (a tuple of str) or None, got {names!r}")
-    unknown = sorted(set(names) - set(spec.names))
-    if unknown or not names:
-        raise PluginError(f"plugin '{system.name}': certified_requirements() names "
-                          f"{', '.join(unknown) or 'no requirement'}; the spec has "
-                          f"{', '.join(spec.names)}")
-    return [n for n in spec.names if n in names]

@@ -36,7 +36,7 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -188,12 +188,16 @@ class Game:
         return per_member(J, K), per_member(ok, K)
 
     def falsification_against_population(self, initial: torch.Tensor, controller: Controller,
-                                         population: AttackerPopulation, H: int, **kw: Any
+                                         population: AttackerPopulation, H: int, *,
+                                         requirements: Sequence[str] | None = None, **kw: Any
                                          ) -> torch.Tensor:
         """``[K, B]``: :func:`~adversarial.objective.falsification` of every state of
-        ``initial [B, S]`` against every member (keywords as :meth:`play`)."""
+        ``initial [B, S]`` against every member, over ``requirements`` (``None``: all of the
+        spec's; other keywords as :meth:`play`)."""
         K = population.members
         per_req = self.windows(repeat_members(initial, K), controller, AttackerEnvironment(population), H, **kw)
+        if requirements is not None:
+            per_req = {name: per_req[name] for name in requirements}
         return per_member(falsification(per_req), K)
 
     def defender_objective(
@@ -274,11 +278,13 @@ def attacker_phase(
     freeze: Iterable[torch.nn.Module] = (),
     where: str = "in the attacker phase",
     falsify: bool = False,
+    falsify_requirements: Sequence[str] | None = None,
 ) -> torch.Tensor | None:
     """One Adam step on ``population`` per batch of initial states, minimising J against
     ``controller`` with ``freeze`` frozen (their ``requires_grad`` restored afterwards, also on
     error). With ``falsify``, each member minimises its batch mean of
-    :func:`~adversarial.objective.falsification` instead (the evaluation's falsifier).
+    :func:`~adversarial.objective.falsification` over ``falsify_requirements`` (``None``: all)
+    instead (the evaluation's falsifier).
 
     Returns:
         the last step's ``J [K, B]`` (the falsification values with ``falsify``; detached;
@@ -294,6 +300,7 @@ def attacker_phase(
             at = f"{where} (step {k + 1})"
             if falsify:
                 J = game.falsification_against_population(initial, controller, population, H,
+                                                          requirements=falsify_requirements,
                                                           generator=generator, temperature=temperature,
                                                           where=at)
             else:

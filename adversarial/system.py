@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import torch
 
-from adversarial.errors import ConfigError
+from adversarial.errors import ConfigError, PluginError
 from adversarial.params import build
 from adversarial.plotting import default_panels, plot_runs, spec_thresholds
 
@@ -49,7 +49,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "ActionSpace", "Controller", "Environment", "NoParams", "Signal", "System", "Verdict",
-    "clip_into", "squash_into",
+    "certified_names", "clip_into", "squash_into",
 ]
 
 
@@ -460,3 +460,35 @@ def _check_dt(dt: Any, name: str) -> float:
 
 
 ControllerFactory = Callable[[System], Controller]
+
+
+def certified_names(system: System, spec: Any) -> list[str]:
+    """The checked names of ``system.certified_requirements(spec)``, in the spec's order (all of
+    ``spec``'s when it returns ``None``).
+
+    Evaluation counts falsification on these requirements, and the falsifier that evaluation
+    adapts (:mod:`adversarial.adaptation`) breaks these: a falsifier free to break an uncovered
+    requirement that nearly every rollout violates (an energy budget) has nothing left to learn.
+
+    Raises:
+        PluginError: the hook returned something other than a tuple of the spec's names, or none.
+
+    Example:
+        >>> from adversarial.registry import load_plugin, make_system
+        >>> from stl.spec import load_spec
+        >>> system = make_system(load_plugin("platoon-energy"))
+        >>> certified_names(system, load_spec(system.default_spec))
+        ['distance']
+    """
+    names = system.certified_requirements(spec)
+    if names is None:
+        return list(spec.names)
+    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+        raise PluginError(f"plugin '{system.name}': certified_requirements() must return requirement "
+                          f"names (a tuple of str) or None, got {names!r}")
+    unknown = sorted(set(names) - set(spec.names))
+    if unknown or not names:
+        raise PluginError(f"plugin '{system.name}': certified_requirements() names "
+                          f"{', '.join(unknown) or 'no requirement'}; the spec has "
+                          f"{', '.join(spec.names)}")
+    return [n for n in spec.names if n in names]

@@ -173,7 +173,9 @@ def test_certified_requirements_choose_what_falsifies_and_scores(toy, toy_spec, 
     assert base.certified == [] and base.falsification[0]["requirements"] == ["position", "speed"]
     monkeypatch.setattr(toy, "certified_requirements", lambda spec: ("speed",), raising=False)
     ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
-    assert ev.certified == ["speed"] and ev.rows == base.rows
+    # Only the adapted attacker's rows change: its falsifier copy now breaks "speed" alone.
+    scripted = [[r for r in e.rows if r["environment"] != ATTACKER] for e in (base, ev)]
+    assert ev.certified == ["speed"] and scripted[0] == scripted[1] and len(ev.rows) == len(base.rows)
     lost = ev.codes == Verdict.LOST
     assert lost.any() and ev.falsification
     for f in ev.falsification:

@@ -175,3 +175,34 @@ def test_the_evaluated_attacker_is_the_training_copy_and_a_falsifier(toy, toy_sp
     assert adapted_attacker(toy, toy_spec, pd, pop, cfg, 0, seed=1).members == 2
     with pytest.raises(ValueError, match="objective"):
         adapt_attacker(toy, toy_spec, pd, pop, cfg, 1, seed=1, objective="mean")
+
+
+def test_the_falsifier_breaks_the_certified_requirements(toy, toy_spec, fast_config, monkeypatch):
+    """A certificate about part of the spec: the falsifier minimises the falsification of that
+    part only (an uncovered requirement that every rollout violates would hide it)."""
+    cfg = fast_config("batch_size=32", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    game = Game(toy, toy_spec, cfg.h)
+    init = toy.sample_initial(64, torch.Generator().manual_seed(9), "test")
+
+    def values(attacker, requirements=None):
+        with torch.no_grad():
+            return game.falsification_against_population(init, pd, attacker, cfg.H, requirements=requirements,
+                                                         generator=torch.Generator().manual_seed(9))
+
+    with torch.no_grad():
+        per_req = game.windows(init.repeat(2, 1), pd, AttackerEnvironment(pop), cfg.H,
+                               generator=torch.Generator().manual_seed(9))
+    torch.testing.assert_close(values(pop, ["speed"]), falsification({"speed": per_req["speed"]}).reshape(2, -1))
+    torch.testing.assert_close(values(pop), falsification(per_req).reshape(2, -1))
+    every = adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1, objective="falsify")
+    monkeypatch.setattr(toy, "certified_requirements", lambda spec: ("speed",), raising=False)
+    speed = adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1, objective="falsify")
+    assert values(speed, ["speed"]).mean() < values(pop, ["speed"]).mean()
+    assert any(not torch.equal(p, q) for p, q in zip(every.parameters(), speed.parameters()))
+    # The training copy is J whatever the certificate covers.
+    trained = adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1)
+    monkeypatch.undo()
+    for p, q in zip(trained.parameters(), adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1).parameters()):
+        torch.testing.assert_close(p, q)
