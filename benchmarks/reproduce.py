@@ -9,7 +9,9 @@ baseline against the adapted attacker and every scripted environment on every te
 score, training times next to the paper's code's, and each plugin's figures from seed S's run
 (copied to ``figures/`` next to the results file). Everything outside the markers is left alone.
 
-A study that is complete is reused (``--fresh`` reruns it); an interrupted one is resumed.
+A study that is complete is reused (``--fresh`` reruns it); an interrupted one is resumed. A
+plugin whose study is not in this run (not in ``--plugins``, or none in ``--out``) keeps its
+section from the previous write (:class:`Previous`), so one plugin's study can be rerun alone.
 
     python benchmarks/reproduce.py [--seeds 3] [--plugins platoon,cartpole] [--out runs/reproduce]
         [--address auto] [--cpus-per-trial 1] [--set KEY=VALUE ...] [--fresh] [--write-only]
@@ -382,6 +384,43 @@ def _replace_block(path: Path, block: str) -> None:
     atomic_write_text(path, text)
 
 
+class Previous:
+    """The generated blocks as they are now, so that a plugin whose study is not in this run
+    (not asked for with ``--plugins``, or not in ``--out``) keeps its section instead of losing it:
+    rerunning one plugin's study must not erase the others'."""
+
+    NOTE = "(Kept from the previous write of this block: "
+
+    def __init__(self, results: Path, readme: Path) -> None:
+        self.results = _block_lines(results)
+        self.readme = _block_lines(readme)
+
+    def carry(self, plugin: str, why: str, sections: list[str], rows: list[str], done: list[str]) -> None:
+        """Append ``plugin``'s previous section, README rows and name to the three lists."""
+        head = f"### {plugin}: "
+        start = next((i for i, line in enumerate(self.results) if line.startswith(head)), None)
+        if start is None:
+            print(f"{plugin}: {why}, and no earlier section to keep; left out")
+            return
+        end = next((i for i in range(start + 1, len(self.results)) if self.results[i].startswith("### ")),
+                   len(self.results))
+        body = self.results[start + 1:end]
+        if len(body) > 1 and body[1].startswith(self.NOTE):
+            body = body[2:]  # kept before: the note is replaced, not stacked
+        sections += [self.results[start], "", f"{self.NOTE}{why} in this run of `benchmarks/reproduce.py`.)",
+                     *body]
+        rows += [line for line in self.readme if line.startswith(f"| {plugin} |")]
+        done.append(plugin)
+        print(f"{plugin}: {why}; kept its section from the previous write")
+
+
+def _block_lines(path: Path) -> list[str]:
+    text = path.read_text() if path.is_file() else ""
+    if BEGIN not in text or END not in text:
+        return []
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].splitlines()
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=3)
@@ -401,9 +440,13 @@ def main() -> int:
                    help="evaluate the complete studies' runs again with this code, then write")
     args = p.parse_args()
     plugins = args.plugins.split(",") if args.plugins else builtin_plugins()
+    previous = Previous(Path(args.results), Path(args.readme))
     sections, rows, done = [], [], []
-    for plugin in plugins:
+    for plugin in dict.fromkeys([*builtin_plugins(), *plugins]):
         out = Path(args.out) / plugin
+        if plugin not in plugins:
+            previous.carry(plugin, "not asked for", sections, rows, done)
+            continue
         if args.reevaluate and (out / "study.json").is_file():
             reevaluate(plugin, out)
         if args.write_only or args.reevaluate:
@@ -412,7 +455,7 @@ def main() -> int:
         else:
             wall = run_study(plugin, out, args)
         if not (out / "study.json").is_file():
-            print(f"{plugin}: no study in {out}; left out")
+            previous.carry(plugin, f"no study in {out}", sections, rows, done)
             continue
         sections += plugin_section(plugin, out, wall, args)
         sections += seed_studies(plugin, out)

@@ -89,3 +89,30 @@ def test_readme_block_links_the_figures_that_exist(tmp_path):
     text = readme.read_text()
     assert "old" not in text and text.endswith("rest\n") and "| p | d | 3 |" in text
     assert "(docs/figures/platoon-energy/fig3.png)" in text and "fig8" not in text
+
+
+def test_a_plugin_without_a_study_keeps_its_previous_section(tmp_path):
+    """Rerunning one plugin's study must not erase the other plugins' tables and README rows."""
+    r = _reproduce()
+    results, readme = tmp_path / "results.md", tmp_path / "README.md"
+    block = ["", "## Multi-seed studies", "", "### alpha: default recipe over 3 seeds", "", "alpha table", "",
+             "### beta: default recipe over 3 seeds", "", "beta table", "", "Energy of beta", "",
+             "### The paper's figures and ours", "", "figures"]
+    results.write_text("# Results\n\n" + r.BEGIN + "\n".join(block) + "\n" + r.END + "\n")
+    readme.write_text(f"# x\n\n{r.BEGIN}\n| alpha | d | 3 | 1.0 |\n| beta | d | 3 | 0.9 |\n{r.END}\n")
+    previous = r.Previous(results, readme)
+    sections, rows, done = [], [], []
+    previous.carry("beta", "not asked for", sections, rows, done)
+    assert sections[0] == "### beta: default recipe over 3 seeds" and "beta table" in sections
+    assert "Energy of beta" in sections and "alpha table" not in sections and not any("paper" in s for s in sections)
+    assert sections[2].startswith(r.Previous.NOTE) and rows == ["| beta | d | 3 | 0.9 |"] and done == ["beta"]
+    # Kept twice: one note, not two.
+    results.write_text("# Results\n\n" + r.BEGIN + "\n".join(sections) + "\n" + r.END + "\n")
+    again: list[str] = []
+    r.Previous(results, readme).carry("beta", "no study in runs/beta", again, [], [])
+    assert sum(s.startswith(r.Previous.NOTE) for s in again) == 1 and "no study in runs/beta" in again[2]
+    assert again[3:] == sections[3:]
+    # A plugin with no earlier section is left out.
+    none: list[str] = []
+    previous.carry("gamma", "not asked for", none, rows, done)
+    assert none == [] and done == ["beta"]
