@@ -131,11 +131,15 @@ class PlatoonEnergy(GapFollowing, System):
         Signal("p", "W", "follower electric power (last step; < 0: regeneration)"),
         Signal("e", "J", "follower electric energy consumed since the start, net of regeneration"),
     )
-    # rest: the untrained defender coasts with the brake off (the squash's zero, see
-    # docs/platoon-energy.md); the attacker keeps the centred squash.
+    # rest: a zero output coasts with the brake off, and "brake off" is reachable exactly (the
+    # squash's off side, see docs/platoon-energy.md). For the defender it ended the motor-
+    # against-brake fight; for the attacker it makes full throttle reachable: with the centred
+    # squash its brake never went below a few Nm, which cost the lost states that full throttle
+    # breaks by a hair.
     defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
                                   rest=(0.0, 0.0))
-    attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"))
+    attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
+                                  rest=(0.0, 0.0))
     noise_dim = 2
     default_spec = SPEC_PATH
     dt = 0.05

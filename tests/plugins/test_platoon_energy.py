@@ -206,9 +206,9 @@ def test_conforms_to_the_protocol(system: PlatoonEnergy) -> None:
     check_system(system)
 
 
-def test_untrained_defender_coasts_with_the_brake_off(system: PlatoonEnergy) -> None:
-    # The defender's squash is centred on (0 Nm, 0 Nm), inside the state's box; the attacker's
-    # stays the box's centre (its population spreads from there).
+def test_untrained_players_coast_with_the_brake_off(system: PlatoonEnergy) -> None:
+    # Both players' squashes rest at (0 Nm, 0 Nm), inside the state's box, and reach "brake
+    # off" exactly: the attacker's full throttle is an output it can give.
     from adversarial.policies import AttackerPopulation, Defender
 
     s = system.sample_initial(64, torch.Generator().manual_seed(1), "test", F64)
@@ -231,7 +231,13 @@ def test_untrained_defender_coasts_with_the_brake_off(system: PlatoonEnergy) -> 
         for p in attacker.parameters():
             p.zero_()
         u_e = attacker(system.observe_attacker(s), torch.zeros(64, 2, dtype=F64), s)
-    assert (u_e[:, 1] == 1000).all()
+    assert (u_e == 0).all()
+    # Full throttle: the largest motor torque with the brake exactly off.
+    with torch.no_grad():
+        attacker.net.biases[-1][0].copy_(torch.tensor([20.0, -20.0], dtype=F64))
+        u_e = attacker(system.observe_attacker(s), torch.zeros(64, 2, dtype=F64), s)
+    low, high = system.action_bounds(s, "attacker")
+    assert (u_e[:, 1] == 0).all() and torch.allclose(u_e[:, 0], high[:, 0])
 
 
 def test_default_spec(system: PlatoonEnergy) -> None:
