@@ -101,7 +101,7 @@ def _squash(system: System, player: str, raw: torch.Tensor, state: torch.Tensor 
         low, high = space.bounds(raw)
     else:
         low, high = system.action_bounds(state, player)
-    return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype), space.rest_point(raw))
+    return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype), space.rest_point(raw), space.reach)
 
 
 class Defender(nn.Module):

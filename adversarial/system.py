@@ -82,7 +82,7 @@ class Signal:
 
 
 def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
-                rest: torch.Tensor | None = None) -> torch.Tensor:
+                rest: torch.Tensor | None = None, reach: float = 1.0) -> torch.Tensor:
     """Map unbounded ``raw [B, dim]`` into ``[low, high]``: ``mid + half * tanh(raw)``.
 
     ``low`` and ``high`` broadcast against ``raw`` (``[dim]`` for a fixed box, ``[B, dim]`` for a
@@ -96,20 +96,29 @@ def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
     ``low`` (or ``high``) exactly; that side passes back the other side's gradient
     (straight-through), so a network whose output sits in it still learns to leave it.
 
+    With ``reach > 1`` the tanh is scaled by ``reach`` and clipped to ``[-1, 1]``, so the box's
+    edges are outputs a network gives at a finite ``raw`` (``|raw| >= atanh(1 / reach)``), not
+    only in the limit: a player whose best move is the edge itself (full throttle, the
+    witness of a certificate) can play it exactly. ``reach = 1`` is the plain tanh.
+
     Example:
         >>> squash_into(torch.tensor([[0.0, 50.0]]), torch.tensor([-1.0, 0.0]), torch.tensor([3.0, 2.0]))
         tensor([[1., 2.]])
+        >>> edge = torch.tensor([[5.0]], dtype=torch.float64)
+        >>> lo, hi = torch.zeros(1, dtype=torch.float64), torch.ones(1, dtype=torch.float64)
+        >>> squash_into(edge, lo, hi).item() < 1.0, squash_into(edge, lo, hi, reach=1.001).item()
+        (True, 1.0)
         >>> raw = torch.tensor([[-1.0, 0.0, 1.0]], requires_grad=True)
         >>> u = squash_into(raw, torch.zeros(3), torch.full((3,), 2000.0), rest=torch.zeros(3))
         >>> u.sum().backward()  # the side below rest is constant, its gradient the other side's
         >>> [round(x, 1) for x in u[0].tolist()], [round(g, 1) for g in raw.grad[0].tolist()]
         ([0.0, 0.0, 1523.2], [839.9, 2000.0, 839.9])
     """
+    t = torch.tanh(raw) if reach == 1 else (reach * torch.tanh(raw)).clamp(-1.0, 1.0)
     if rest is None:
         mid, half = (high + low) / 2, (high - low) / 2
-        return mid + half * torch.tanh(raw)
+        return mid + half * t
     rest = torch.minimum(torch.maximum(rest, low), high)
-    t = torch.tanh(raw)
     up, down = high - rest, rest - low
     width = torch.where(t >= 0, up, down)
     # Where the side's width is zero, the gradient is the other side's (straight-through).
@@ -138,6 +147,8 @@ class ActionSpace:
     ``rest`` (optional, one value per component inside the box) is the action of a zero raw
     output, the networks' untrained behaviour; by default the box's centre. A brake whose
     untrained value should be "off" declares ``rest`` at its lower edge (see :func:`squash_into`).
+    ``reach`` (default 1, at least 1) above 1 makes the box's edges exact outputs of the squash
+    (see :func:`squash_into`), for a player whose strongest move is an edge.
 
     Example:
         >>> space = ActionSpace(("a",), low=(-5.0,), high=(5.0,), units=("m/s^2",))
@@ -153,8 +164,11 @@ class ActionSpace:
     high: tuple[float, ...]
     units: tuple[str, ...] = ()
     rest: tuple[float, ...] | None = None
+    reach: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 1.0 <= self.reach <= 2.0:  # NaN fails the comparison too
+            raise ValueError(f"ActionSpace: reach must be a number in [1, 2], got {self.reach!r}")
         if not (len(self.names) == len(self.low) == len(self.high)):
             raise ValueError("ActionSpace: names, low and high must have the same length")
         if any(lo >= hi for lo, hi in zip(self.low, self.high)):
@@ -187,7 +201,7 @@ class ActionSpace:
         of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
         slope in physical units would ask it to grow its weights tenfold first.
         """
-        return squash_into(raw, *self.bounds(raw), self.rest_point(raw))
+        return squash_into(raw, *self.bounds(raw), self.rest_point(raw), self.reach)
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:
         """Clamp ``u [B, dim]`` into the box (for scripted controllers and environments)."""

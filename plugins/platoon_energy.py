@@ -133,13 +133,14 @@ class PlatoonEnergy(GapFollowing, System):
     )
     # rest: a zero output coasts with the brake off, and "brake off" is reachable exactly (the
     # squash's off side, see docs/platoon-energy.md). For the defender it ended the motor-
-    # against-brake fight; for the attacker it makes full throttle reachable: with the centred
-    # squash its brake never went below a few Nm, which cost the lost states that full throttle
-    # breaks by a hair.
+    # against-brake fight. The attacker must be able to play the certificate's witness, full
+    # throttle, exactly: with the centred squash its brake never went below a few Nm, and with
+    # the plain tanh its motor torque stopped at 0.9999 T_max; either cost lost states that full
+    # throttle breaks by a hair. reach makes the box's edges exact outputs.
     defender_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
                                   rest=(0.0, 0.0))
     attacker_action = ActionSpace(("T_m", "T_b"), (-180.0, 0.0), (180.0, 2000.0), ("Nm", "Nm"),
-                                  rest=(0.0, 0.0))
+                                  rest=(0.0, 0.0), reach=1.001)
     noise_dim = 2
     default_spec = SPEC_PATH
     dt = 0.05

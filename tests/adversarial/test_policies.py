@@ -45,6 +45,25 @@ def test_action_space_rest_is_checked():
             ActionSpace(("b",), (0.0,), (1.0,), rest=rest)
 
 
+def test_action_space_reach_makes_the_edges_exact_outputs():
+    import pytest
+
+    raw = torch.linspace(-6, 6, 241, dtype=torch.float64).reshape(-1, 1)
+    plain = ActionSpace(("a",), (-2.0,), (3.0,))
+    reaching = ActionSpace(("a",), (-2.0,), (3.0,), reach=1.001)
+    assert torch.equal(plain.squash(raw), squash_into(raw, *plain.bounds(raw)))  # reach 1: the plain tanh
+    assert plain.squash(raw).max() < 3.0 and plain.squash(raw).min() > -2.0
+    u = reaching.squash(raw)
+    assert u.max() == 3.0 and u.min() == -2.0 and (u[1:] >= u[:-1]).all()  # monotone, edges reached
+    assert (u[raw[:, 0].abs() <= 3] == squash_into(raw, *plain.bounds(raw), reach=1.001)[raw[:, 0].abs() <= 3]).all()
+    # With rest: both sides reach their edge, and zero still rests.
+    brake = ActionSpace(("b",), (0.0,), (2000.0,), rest=(0.0,), reach=1.001)
+    assert brake.squash(torch.tensor([[5.0], [0.0], [-5.0]])).flatten().tolist() == [2000.0, 0.0, 0.0]
+    for reach in (0.5, 2.5, float("nan")):
+        with pytest.raises(ValueError, match="reach"):
+            ActionSpace(("a",), (0.0,), (1.0,), reach=reach)
+
+
 def test_population_members_act_on_their_own_block(toy):
     pop = AttackerPopulation(toy, members=3, hidden=(5,), generator=torch.Generator().manual_seed(1))
     obs, z = torch.randn(3 * 4, 2), torch.randn(3 * 4, 1)

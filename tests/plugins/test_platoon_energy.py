@@ -234,10 +234,10 @@ def test_untrained_players_coast_with_the_brake_off(system: PlatoonEnergy) -> No
     assert (u_e == 0).all()
     # Full throttle: the largest motor torque with the brake exactly off.
     with torch.no_grad():
-        attacker.net.biases[-1][0].copy_(torch.tensor([20.0, -20.0], dtype=F64))
+        attacker.net.biases[-1][0].copy_(torch.tensor([5.0, -5.0], dtype=F64))
         u_e = attacker(system.observe_attacker(s), torch.zeros(64, 2, dtype=F64), s)
     low, high = system.action_bounds(s, "attacker")
-    assert (u_e[:, 1] == 0).all() and torch.allclose(u_e[:, 0], high[:, 0])
+    assert (u_e[:, 1] == 0).all() and torch.equal(u_e[:, 0], high[:, 0])  # exactly: reach > 1
 
 
 def test_default_spec(system: PlatoonEnergy) -> None:
