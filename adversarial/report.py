@@ -137,7 +137,8 @@ def _scatter_plots(ev: Evaluation, plots: Path) -> list[Path]:
         return out
     for req in ev.pairs[DEFENDER, ATTACKER].robustness:
         fig = _figure(figsize=(4.5 * len(baselines), 4.5))
-        axes = fig.subplots(1, len(baselines), squeeze=False)[0]
+        # One y quantity (the defender's robustness) in every panel: shared, labelled once.
+        axes = fig.subplots(1, len(baselines), squeeze=False, sharey=True)[0]
         y = ev.pairs[DEFENDER, ATTACKER].robustness[req]
         for ax, base in zip(axes, baselines):
             x = ev.pairs[base, ATTACKER].robustness[req]
@@ -152,7 +153,8 @@ def _scatter_plots(ev: Evaluation, plots: Path) -> list[Path]:
             ax.axhline(0, color="k", lw=0.5)
             ax.axvline(0, color="k", lw=0.5)
             ax.set_xlabel(f"{base} robustness")
-            ax.set_ylabel("defender robustness")
+            if ax is axes[0]:
+                ax.set_ylabel("defender robustness")
             ax.set_title(f"{req}, against the attacker")
             ax.legend(loc="best", fontsize=7)
         path = plots / f"scatter_{req}.png"
