@@ -16,6 +16,9 @@ weights each time:
   uncovered one that nearly every rollout violates (``platoon-energy``'s energy budget) would
   leave the falsifier with every rollout "falsified" already and nothing to learn about the gap.
 
+Both copies roll out :func:`adaptation_horizon` steps: the final training horizon unless
+``eval_attacker_horizon`` says otherwise (a test rollout may be longer than every training one).
+
 The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
 the most violating member, a violating one first), so it is at least as strong as either. Why
 both: J is the right objective for training, not for counting falsified states. Against the
@@ -38,10 +41,25 @@ from adversarial.game import Game, attacker_phase
 from adversarial.policies import AttackerPopulation
 from adversarial.system import Controller, System, certified_names
 
-__all__ = ["OBJECTIVES", "adapt_attacker", "adapted_attacker"]
+__all__ = ["OBJECTIVES", "adapt_attacker", "adaptation_horizon", "adapted_attacker"]
 
 #: The adaptation objectives and the split their initial states come from.
 OBJECTIVES = {"J": "train", "falsify": "test"}
+
+
+def adaptation_horizon(config: TrainConfig) -> int:
+    """The rollout horizon (steps) of the adaptation: ``config.eval_attacker_horizon``, or the
+    final training horizon when it is ``None`` (the behaviour before the knob existed).
+
+    Example:
+        >>> adaptation_horizon(TrainConfig(H=40, H_max=100, iterations=10))
+        100
+        >>> adaptation_horizon(TrainConfig(H=40, H_max=100, iterations=10, eval_attacker_horizon=200))
+        200
+    """
+    if config.eval_attacker_horizon is not None:
+        return config.eval_attacker_horizon
+    return config.horizon_at(config.iterations - 1)
 
 
 def adapt_attacker(
@@ -69,8 +87,9 @@ def adapt_attacker(
         spec: the parsed spec used in training.
         controller: the frozen controller to attack (the defender or a baseline).
         attacker: the trained population (left untouched).
-        config: supplies the batch size, the final training horizon, the window ``h``, the
-            attacker's learning rate, the semantics and the gradient clipping.
+        config: supplies the batch size, the horizon (``eval_attacker_horizon``, by default the
+            final training horizon), the window ``h``, the attacker's learning rate, the
+            semantics and the gradient clipping.
         steps: number of Adam steps (0 returns an unchanged copy).
         seed: seeds the initial states and the noise; the same seed for every controller, so
             that every controller is attacked from the same batches.
@@ -103,7 +122,7 @@ def adapt_attacker(
                for _ in range(steps))
     with torch.enable_grad():
         attacker_phase(Game(system, spec, config.h, config.semantics, config.violation_weight), controller, adapted, opt,
-                       batches, config.horizon_at(last), generator=noise_gen,
+                       batches, adaptation_horizon(config), generator=noise_gen,
                        temperature=config.temperature_at(last), clip=config.grad_clip,
                        where=f"adapting the attacker to {name or 'a controller'} before evaluation",
                        falsify=objective == "falsify",

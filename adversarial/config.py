@@ -112,6 +112,10 @@ class TrainConfig:
             frozen), at the final training horizon; each controller then faces its own adapted
             attacker. Every controller meets an attacker that has studied it, so the comparison
             with the baselines is fair and a falsification rate measures the attacker (0: off).
+        eval_attacker_horizon: the horizon (steps) of those adaptation rollouts (``None``: the
+            final training horizon). A test rollout (``H_test``) may be longer than any training
+            rollout; an attacker adapted on the training horizon never plays the later steps
+            against the controller under test (cart-pole: 100 steps adapted, 200 tested).
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -157,6 +161,7 @@ class TrainConfig:
     scripted_mix_weights: tuple[str, ...] = field(default_factory=tuple)
     scripted_worst: bool = False
     eval_attacker_steps: int = 0
+    eval_attacker_horizon: int | None = None
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -219,6 +224,8 @@ def _validate(cfg: TrainConfig) -> None:
         need(getattr(cfg, key) >= 0, key, "an integer >= 0")
     need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
     need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
+    need(cfg.eval_attacker_horizon is None or cfg.eval_attacker_horizon >= max(1, cfg.h - 1),
+         "eval_attacker_horizon", f"None (the final training horizon) or an integer >= max(1, h - 1) = {max(1, cfg.h - 1)}")
     need(0 < cfg.curriculum_fraction <= 1, "curriculum_fraction", "a number in (0, 1]")
     need(cfg.dt is None or positive(cfg.dt), "dt", "None (the plugin's) or a positive number")
     for key in ("lr_attacker", "lr_defender"):

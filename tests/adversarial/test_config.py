@@ -39,6 +39,8 @@ def test_layers_resolve_in_order(tmp_path):
     ("temperature=2.5", "temperature", 2.5),
     ("scripted_envs=push,zero", "scripted_envs", ("push", "zero")),
     ("H_max=80", "H_max", 80),
+    ("eval_attacker_horizon=200", "eval_attacker_horizon", 200),
+    ("eval_attacker_horizon=none", "eval_attacker_horizon", None),
 ])
 def test_overrides_parse(text, key, value):
     assert parse_override(text) == (key, value)
@@ -53,6 +55,7 @@ def test_overrides_parse(text, key, value):
     ({"overrides": ["h=100"]}, r"h = 100: expected a window of at most H \+ 1"),
     ({"overrides": ["scripted_mix=1.5"]}, r"scripted_mix"),
     ({"overrides": ["violation_weight=0.5"]}, r"violation_weight = 0.5: expected a finite number >= 1"),
+    ({"overrides": ["eval_attacker_horizon=3"]}, r"eval_attacker_horizon = 3: expected None .* >= max\(1, h - 1\) = 9"),
     ({"plugin_defaults": {"hiden": 3}}, r"'hiden' \(plugin default_hparams\)"),
     ({"plugin_defaults": {"H": "forty"}}, r"H = 'forty'"),
     ({"config_file": "/no/such/file.toml"}, r"config file not found"),

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from adversarial.adaptation import adapt_attacker, adapted_attacker
+from adversarial import adaptation
+from adversarial.adaptation import adapt_attacker, adaptation_horizon, adapted_attacker
 from adversarial.errors import ConfigError
 from adversarial.game import Game
 from adversarial.objective import falsification, objective
@@ -145,6 +146,32 @@ def test_adapting_the_attacker_lowers_J_against_a_frozen_controller(toy, toy_spe
     same = adapt_attacker(toy, toy_spec, pd, pop, cfg, 0, seed=1)
     for p, q in zip(pop.parameters(), same.parameters()):
         torch.testing.assert_close(p, q)
+
+
+def test_the_adaptation_horizon_is_opt_in(toy, toy_spec, fast_config, monkeypatch):
+    """``eval_attacker_horizon`` unset: the final training horizon, bit for bit as before the
+    knob; set: the adaptation rolls out that many steps (both copies)."""
+    cfg = fast_config("batch_size=16", "lr_attacker=0.05", "H_max=14")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    final = cfg.horizon_at(cfg.iterations - 1)
+    assert final == 14 and adaptation_horizon(cfg) == final
+    default = adapted_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1)
+    explicit = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_horizon=final), 5, seed=1)
+    longer = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_horizon=cfg.H_test), 5, seed=1)
+    for p, q in zip(default.parameters(), explicit.parameters()):
+        assert torch.equal(p, q)
+    assert any(not torch.equal(p, q) for p, q in zip(default.parameters(), longer.parameters()))
+    seen = []
+    real = adaptation.attacker_phase
+
+    def spy(game, controller, attacker, opt, batches, horizon, **kw):
+        seen.append(horizon)
+        return real(game, controller, attacker, opt, batches, horizon, **kw)
+
+    monkeypatch.setattr(adaptation, "attacker_phase", spy)
+    adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_horizon=cfg.H_test), 2, seed=1)
+    assert seen == [cfg.H_test, cfg.H_test]
 
 
 def test_falsification_is_the_lowest_robustness_with_violations_shrunk():
