@@ -17,7 +17,8 @@ weights each time:
   leave the falsifier with every rollout "falsified" already and nothing to learn about the gap.
 
 Both copies roll out :func:`adaptation_horizon` steps: the final training horizon unless
-``eval_attacker_horizon`` says otherwise (a test rollout may be longer than every training one).
+``eval_attacker_horizon`` says otherwise (a test rollout may be longer than every training one),
+at the attacker's learning rate unless ``eval_attacker_lr`` says otherwise.
 
 The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
 the most violating member, a violating one first), so it is at least as strong as either. Why
@@ -88,8 +89,8 @@ def adapt_attacker(
         controller: the frozen controller to attack (the defender or a baseline).
         attacker: the trained population (left untouched).
         config: supplies the batch size, the horizon (``eval_attacker_horizon``, by default the
-            final training horizon), the window ``h``, the attacker's learning rate, the
-            semantics and the gradient clipping.
+            final training horizon), the window ``h``, the learning rate (``eval_attacker_lr``,
+            by default the attacker's), the semantics and the gradient clipping.
         steps: number of Adam steps (0 returns an unchanged copy).
         seed: seeds the initial states and the noise; the same seed for every controller, so
             that every controller is attacked from the same batches.
@@ -116,7 +117,8 @@ def adapt_attacker(
     state_gen = torch.Generator().manual_seed(seed)
     noise_gen = torch.Generator(device=device).manual_seed(seed + 1)
     last = config.iterations - 1
-    opt = torch.optim.Adam(adapted.parameters(), lr=config.lr_attacker)
+    lr = config.lr_attacker if config.eval_attacker_lr is None else config.eval_attacker_lr
+    opt = torch.optim.Adam(adapted.parameters(), lr=lr)
     split = OBJECTIVES[objective]
     batches = (system.sample_initial(config.batch_size, state_gen, split, dtype).to(device)
                for _ in range(steps))

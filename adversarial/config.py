@@ -116,6 +116,9 @@ class TrainConfig:
             final training horizon). A test rollout (``H_test``) may be longer than any training
             rollout; an attacker adapted on the training horizon never plays the later steps
             against the controller under test (cart-pole: 100 steps adapted, 200 tested).
+        eval_attacker_lr: the Adam learning rate of those adaptation steps (``None``:
+            ``lr_attacker``). Training's rate suits a co-evolving game; a frozen target can take
+            a larger one, which moves further in the same (costly) number of steps.
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -162,6 +165,7 @@ class TrainConfig:
     scripted_worst: bool = False
     eval_attacker_steps: int = 0
     eval_attacker_horizon: int | None = None
+    eval_attacker_lr: float | None = None
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -230,6 +234,8 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.dt is None or positive(cfg.dt), "dt", "None (the plugin's) or a positive number")
     for key in ("lr_attacker", "lr_defender"):
         need(positive(getattr(cfg, key)), key, "a positive number")
+    need(cfg.eval_attacker_lr is None or positive(cfg.eval_attacker_lr), "eval_attacker_lr",
+         "None (lr_attacker) or a positive number")
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
     need(positive(cfg.violation_weight) and cfg.violation_weight >= 1, "violation_weight",
          "a finite number >= 1 (1: the paper's J)")

@@ -174,6 +174,21 @@ def test_the_adaptation_horizon_is_opt_in(toy, toy_spec, fast_config, monkeypatc
     assert seen == [cfg.H_test, cfg.H_test]
 
 
+def test_the_adaptation_learning_rate_is_opt_in(toy, toy_spec, fast_config):
+    """``eval_attacker_lr`` unset: ``lr_attacker``, bit for bit; set: that rate."""
+    cfg = fast_config("batch_size=16", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    default = adapted_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1)
+    explicit = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_lr=0.05), 5, seed=1)
+    faster = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_lr=0.2), 5, seed=1)
+    same_as_fast = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(lr_attacker=0.2), 5, seed=1)
+    for p, q, r, t in zip(default.parameters(), explicit.parameters(), faster.parameters(),
+                          same_as_fast.parameters()):
+        assert torch.equal(p, q) and torch.equal(r, t)
+    assert any(not torch.equal(p, r) for p, r in zip(default.parameters(), faster.parameters()))
+
+
 def test_falsification_is_the_lowest_robustness_with_violations_shrunk():
     per_req = {"a": torch.tensor([[0.5, 0.2, 0.3], [0.3, -1.0, 0.4]]),
                "b": torch.tensor([[0.1, 0.4, 0.6], [2.0, 2.0, -0.5]])}
