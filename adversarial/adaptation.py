@@ -18,7 +18,8 @@ weights each time:
 
 Both copies roll out :func:`adaptation_horizon` steps: the final training horizon unless
 ``eval_attacker_horizon`` says otherwise (a test rollout may be longer than every training one),
-at the attacker's learning rate unless ``eval_attacker_lr`` says otherwise.
+at the attacker's learning rate unless ``eval_attacker_lr`` says otherwise, on batches of
+``batch_size`` states unless ``eval_attacker_batch`` says otherwise.
 
 The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
 the most violating member, a violating one first), so it is at least as strong as either. Why
@@ -88,7 +89,7 @@ def adapt_attacker(
         spec: the parsed spec used in training.
         controller: the frozen controller to attack (the defender or a baseline).
         attacker: the trained population (left untouched).
-        config: supplies the batch size, the horizon (``eval_attacker_horizon``, by default the
+        config: supplies the batch size (``eval_attacker_batch``, by default ``batch_size``), the horizon (``eval_attacker_horizon``, by default the
             final training horizon), the window ``h``, the learning rate (``eval_attacker_lr``,
             by default the attacker's), the semantics and the gradient clipping.
         steps: number of Adam steps (0 returns an unchanged copy).
@@ -120,7 +121,8 @@ def adapt_attacker(
     lr = config.lr_attacker if config.eval_attacker_lr is None else config.eval_attacker_lr
     opt = torch.optim.Adam(adapted.parameters(), lr=lr)
     split = OBJECTIVES[objective]
-    batches = (system.sample_initial(config.batch_size, state_gen, split, dtype).to(device)
+    batch = config.batch_size if config.eval_attacker_batch is None else config.eval_attacker_batch
+    batches = (system.sample_initial(batch, state_gen, split, dtype).to(device)
                for _ in range(steps))
     with torch.enable_grad():
         attacker_phase(Game(system, spec, config.h, config.semantics, config.violation_weight), controller, adapted, opt,

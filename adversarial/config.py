@@ -119,6 +119,9 @@ class TrainConfig:
         eval_attacker_lr: the Adam learning rate of those adaptation steps (``None``:
             ``lr_attacker``). Training's rate suits a co-evolving game; a frozen target can take
             a larger one, which moves further in the same (costly) number of steps.
+        eval_attacker_batch: initial states per adaptation step (``None``: ``batch_size``).
+            Where few states can be falsified (a few percent), a training-sized batch holds a
+            handful of them per step, and the falsifier's gradient is mostly noise.
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -166,6 +169,7 @@ class TrainConfig:
     eval_attacker_steps: int = 0
     eval_attacker_horizon: int | None = None
     eval_attacker_lr: float | None = None
+    eval_attacker_batch: int | None = None
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -234,6 +238,8 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.dt is None or positive(cfg.dt), "dt", "None (the plugin's) or a positive number")
     for key in ("lr_attacker", "lr_defender"):
         need(positive(getattr(cfg, key)), key, "a positive number")
+    need(cfg.eval_attacker_batch is None or cfg.eval_attacker_batch >= 1, "eval_attacker_batch",
+         "None (batch_size) or an integer >= 1")
     need(cfg.eval_attacker_lr is None or positive(cfg.eval_attacker_lr), "eval_attacker_lr",
          "None (lr_attacker) or a positive number")
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")

@@ -56,6 +56,7 @@ def test_overrides_parse(text, key, value):
     ({"overrides": ["scripted_mix=1.5"]}, r"scripted_mix"),
     ({"overrides": ["violation_weight=0.5"]}, r"violation_weight = 0.5: expected a finite number >= 1"),
     ({"overrides": ["eval_attacker_lr=0"]}, r"eval_attacker_lr = 0.0: expected None \(lr_attacker\) or a positive"),
+    ({"overrides": ["eval_attacker_batch=0"]}, r"eval_attacker_batch = 0: expected None \(batch_size\)"),
     ({"overrides": ["eval_attacker_horizon=3"]}, r"eval_attacker_horizon = 3: expected None .* >= max\(1, h - 1\) = 9"),
     ({"plugin_defaults": {"hiden": 3}}, r"'hiden' \(plugin default_hparams\)"),
     ({"plugin_defaults": {"H": "forty"}}, r"H = 'forty'"),

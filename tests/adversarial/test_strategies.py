@@ -189,6 +189,27 @@ def test_the_adaptation_learning_rate_is_opt_in(toy, toy_spec, fast_config):
     assert any(not torch.equal(p, r) for p, r in zip(default.parameters(), faster.parameters()))
 
 
+def test_the_adaptation_batch_is_opt_in(toy, toy_spec, fast_config, monkeypatch):
+    """``eval_attacker_batch`` unset: ``batch_size`` states per step, bit for bit; set: that many."""
+    cfg = fast_config("batch_size=16", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    default = adapted_attacker(toy, toy_spec, pd, pop, cfg, 3, seed=1)
+    explicit = adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_batch=16), 3, seed=1)
+    for p, q in zip(default.parameters(), explicit.parameters()):
+        assert torch.equal(p, q)
+    sizes = []
+    real = toy.sample_initial
+
+    def spy(n, *args, **kw):
+        sizes.append(n)
+        return real(n, *args, **kw)
+
+    monkeypatch.setattr(toy, "sample_initial", spy)
+    adapted_attacker(toy, toy_spec, pd, pop, cfg.replace(eval_attacker_batch=40), 3, seed=1)
+    assert sizes == [40] * 6
+
+
 def test_falsification_is_the_lowest_robustness_with_violations_shrunk():
     per_req = {"a": torch.tensor([[0.5, 0.2, 0.3], [0.3, -1.0, 0.4]]),
                "b": torch.tensor([[0.1, 0.4, 0.6], [2.0, 2.0, -0.5]])}
