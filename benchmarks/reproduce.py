@@ -49,6 +49,10 @@ FIGURE_SCRIPTS = {
     "cartpole": ("benchmarks/cartpole_figures.py", "cartpole"),
     "platoon-energy": ("examples/platoon_energy_study.py", "platoon-energy"),
 }
+# Extra arguments of a FIGURE_SCRIPTS script: the cart-pole script would otherwise evaluate the
+# run once more (the attacker adapted to every controller, most of its cost) for tables whose
+# output is discarded here.
+FIGURE_ARGS = {"cartpole": ["--no-tables"]}
 
 # Per plugin, a study that runs on every seed's run and whose JSON is summarised over the seeds:
 # (script, its JSON under the run directory). The energy study's kWh per 100 km per controller
@@ -193,7 +197,8 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
         if plugin in FIGURE_SCRIPTS and not _drawn_after(figures / FIGURE_SCRIPTS[plugin][1],
                                                          run / "report.json"):
             script, folder = FIGURE_SCRIPTS[plugin]
-            cmd = [sys.executable, str(ROOT / script), str(run), "--out", str(figures / folder)]
+            cmd = [sys.executable, str(ROOT / script), str(run), "--out", str(figures / folder),
+                   *FIGURE_ARGS.get(plugin, [])]
             print("$", " ".join(cmd[1:]), flush=True)
             if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode != 0:
                 lines += [f"(`{script}` failed on this run; its figures are missing)", ""]

@@ -271,9 +271,17 @@ class CartPole(System):
         "attacker_steps": 1, "defender_steps": 2, "batch_size": 128, "attacker_hidden": (10,),
         "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
         "grad_clip": None, "H_test": 200, "scripted_worst": True,
-        "scripted_envs": ("still", "reversals", "runaway"), "attackers": 2,
-        "attacker_bias_spread": 2.0, "eval_attacker_steps": 200, "violation_weight": 100.0,
+        # reversals_free in the worst case too: as a calm row only, the defender kept the
+        # angle from 0.991 of the states against it (lqr_smc: 1.000); docs/cartpole.md.
+        "scripted_envs": ("still", "reversals", "reversals_free", "runaway"), "attackers": 2,
+        "attacker_bias_spread": 2.0, "violation_weight": 100.0,
         "scripted_mix": 0.25, "scripted_mix_envs": ("still", "reversals_free"),
+        # The attacker's adaptation before evaluation: on the test horizon (a falsifier adapted
+        # on 100 steps never played steps 100-200), at 4x the training rate and batch (a few
+        # percent of the states are falsifiable: 128 states hold a handful); at the training
+        # settings it falsified fewer states than the scripted runaway against lqr_smc.
+        "eval_attacker_steps": 200, "eval_attacker_horizon": 200, "eval_attacker_lr": 0.02,
+        "eval_attacker_batch": 512,
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:

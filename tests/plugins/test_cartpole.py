@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from adversarial.adaptation import adaptation_horizon
 from adversarial.checks import check_system
 from adversarial.config import resolve_config
 from adversarial.errors import ConfigError
@@ -422,12 +423,19 @@ def test_short_horizons_certify_fewer_lost_states(fast: CartPole, test_states) -
 # --- training and evaluation -----------------------------------------------------------------
 
 
+def test_the_attacker_is_adapted_on_the_test_horizon(system: CartPole) -> None:
+    """A falsifier adapted on the training horizon never plays the end of a test rollout."""
+    cfg = resolve_config(plugin_defaults=system.default_hparams)
+    assert adaptation_horizon(cfg) == cfg.H_test > cfg.horizon_at(cfg.iterations - 1)
+
+
 @pytest.mark.slow
 def test_a_tiny_training_run_and_its_evaluation(system: CartPole) -> None:
     spec = load_spec(SPEC_PATH)
     cfg = resolve_config(plugin_defaults=system.default_hparams,
                          overrides=["iterations=3", "batch_size=16", "H=12", "n_test=24", "H_test=30",
-                                    "eval_attacker_steps=1"])
+                                    "eval_attacker_steps=1", "eval_attacker_horizon=30",
+                                    "eval_attacker_batch=16"])
     trainer = Trainer(system, spec, cfg)
     result = trainer.train()
     assert result.iterations == 3
