@@ -112,6 +112,16 @@ class TrainConfig:
             frozen), at the final training horizon; each controller then faces its own adapted
             attacker. Every controller meets an attacker that has studied it, so the comparison
             with the baselines is fair and a falsification rate measures the attacker (0: off).
+        eval_attacker_horizon: the horizon (steps) of those adaptation rollouts (``None``: the
+            final training horizon). A test rollout (``H_test``) may be longer than any training
+            rollout; an attacker adapted on the training horizon never plays the later steps
+            against the controller under test (cart-pole: 100 steps adapted, 200 tested).
+        eval_attacker_lr: the Adam learning rate of those adaptation steps (``None``:
+            ``lr_attacker``). Training's rate suits a co-evolving game; a frozen target can take
+            a larger one, which moves further in the same (costly) number of steps.
+        eval_attacker_batch: initial states per adaptation step (``None``: ``batch_size``).
+            Where few states can be falsified (a few percent), a training-sized batch holds a
+            handful of them per step, and the falsifier's gradient is mostly noise.
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -157,6 +167,9 @@ class TrainConfig:
     scripted_mix_weights: tuple[str, ...] = field(default_factory=tuple)
     scripted_worst: bool = False
     eval_attacker_steps: int = 0
+    eval_attacker_horizon: int | None = None
+    eval_attacker_lr: float | None = None
+    eval_attacker_batch: int | None = None
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -219,10 +232,16 @@ def _validate(cfg: TrainConfig) -> None:
         need(getattr(cfg, key) >= 0, key, "an integer >= 0")
     need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
     need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
+    need(cfg.eval_attacker_horizon is None or cfg.eval_attacker_horizon >= max(1, cfg.h - 1),
+         "eval_attacker_horizon", f"None (the final training horizon) or an integer >= max(1, h - 1) = {max(1, cfg.h - 1)}")
     need(0 < cfg.curriculum_fraction <= 1, "curriculum_fraction", "a number in (0, 1]")
     need(cfg.dt is None or positive(cfg.dt), "dt", "None (the plugin's) or a positive number")
     for key in ("lr_attacker", "lr_defender"):
         need(positive(getattr(cfg, key)), key, "a positive number")
+    need(cfg.eval_attacker_batch is None or cfg.eval_attacker_batch >= 1, "eval_attacker_batch",
+         "None (batch_size) or an integer >= 1")
+    need(cfg.eval_attacker_lr is None or positive(cfg.eval_attacker_lr), "eval_attacker_lr",
+         "None (lr_attacker) or a positive number")
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
     need(positive(cfg.violation_weight) and cfg.violation_weight >= 1, "violation_weight",
          "a finite number >= 1 (1: the paper's J)")
