@@ -380,9 +380,9 @@ def _replace_block(path: Path, block: str) -> None:
     """``path`` with the text between the markers replaced by ``block`` (written atomically);
     a file without the markers gets the block after its title."""
     text = path.read_text() if path.exists() else "# Results\n"
-    if BEGIN in text and END in text:
-        before, rest = text.split(BEGIN, 1)
-        after = rest.split(END, 1)[1]
+    parts = _split_block(text)
+    if parts is not None:
+        before, _, after = parts
         text = before + block + after
     else:
         title, _, body = text.partition("\n")
@@ -423,11 +423,19 @@ class Previous:
         print(f"{plugin}: {why}; kept its section from the previous write")
 
 
-def _block_lines(path: Path) -> list[str]:
-    text = path.read_text() if path.is_file() else ""
+def _split_block(text: str) -> tuple[str, str, str] | None:
+    """``text`` as (before ``BEGIN``, between the markers, after ``END``), or ``None``
+    without both markers."""
     if BEGIN not in text or END not in text:
-        return []
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].splitlines()
+        return None
+    before, rest = text.split(BEGIN, 1)
+    inside, after = rest.split(END, 1)
+    return before, inside, after
+
+
+def _block_lines(path: Path) -> list[str]:
+    parts = _split_block(path.read_text() if path.is_file() else "")
+    return [] if parts is None else parts[1].splitlines()
 
 
 def main() -> int:
