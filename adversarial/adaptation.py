@@ -21,8 +21,17 @@ Both copies roll out :func:`adaptation_horizon` steps: the final training horizo
 at the attacker's learning rate unless ``eval_attacker_lr`` says otherwise, on batches of
 ``batch_size`` states unless ``eval_attacker_batch`` says otherwise.
 
-The evaluated attacker is both copies together (``2 K`` members; evaluation keeps per test state
-the most violating member, a violating one first), so it is at least as strong as either. Why
+With ``eval_falsifier_per_requirement`` and two or more certified requirements, one more
+falsifier copy per certified requirement minimises that requirement's falsification alone. The
+joint falsifier's gradient, per rollout, is that of whichever requirement is lowest there, so it
+learns the attack that works on most states; against cart-pole's ``lqr_smc`` it played
+reversals and broke 42 test states where the scripted target running away with full friction
+broke 44 (distance-margin states); with the copies for the angle and the distance added it broke
+53 (docs/training.md, "Adapting the attacker").
+
+The evaluated attacker is all copies together (``2 K`` members, or ``(2 + R) K``; evaluation
+keeps per test state the most violating member, a violating one first), so it is at least as
+strong as any one of them. Why
 both: J is the right objective for training, not for counting falsified states. Against the
 cart-pole defender the training copy settled on frictionless reversals that lower J on every
 state but falsified 23 test states of 1,000, where a scripted target running away with full
@@ -34,6 +43,7 @@ defender included, so each one meets an attacker that has studied it.
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -75,14 +85,15 @@ def adapt_attacker(
     seed: int,
     name: str = "",
     objective: str = "J",
+    requirements: Sequence[str] | None = None,
 ) -> AttackerPopulation:
     """A copy of ``attacker`` trained ``steps`` more Adam steps against ``controller``.
 
     ``objective="J"``: :func:`adversarial.game.attacker_phase`, the attacker phase of training,
     minimising J, with a fresh batch of train-split initial states per step.
     ``objective="falsify"``: the same steps minimising
-    :func:`~adversarial.objective.falsification` over the certified requirements
-    (:func:`~adversarial.system.certified_names`), on fresh test-split states.
+    :func:`~adversarial.objective.falsification` over ``requirements`` (by default the certified
+    ones, :func:`~adversarial.system.certified_names`), on fresh test-split states.
 
     Args:
         system: the plugin instance.
@@ -97,18 +108,31 @@ def adapt_attacker(
             that every controller is attacked from the same batches.
         name: the controller's name, for error messages.
         objective: ``"J"`` or ``"falsify"`` (:data:`OBJECTIVES`).
+        requirements: the spec's requirement names the falsifier breaks (``None``: the
+            certified ones); only with ``objective="falsify"``.
 
     Returns:
         the adapted copy, in the dtype and on the device of ``attacker``, frozen.
 
     Raises:
-        ValueError: an unknown ``objective``.
+        ValueError: an unknown ``objective``; ``requirements`` empty, naming no requirement of
+            ``spec``, or given with ``objective="J"``.
         TrainingError: the adaptation diverged (a non-finite objective or gradient).
         NonFiniteError: the plugin produced NaN or infinity.
         PluginError: the plugin's ``certified_requirements`` is malformed.
     """
     if objective not in OBJECTIVES:
         raise ValueError(f"adapt_attacker: objective must be one of {sorted(OBJECTIVES)}, got {objective!r}")
+    if requirements is None:
+        broken = certified_names(system, spec)
+    elif objective != "falsify":
+        raise ValueError("adapt_attacker: requirements are for objective='falsify'; J weighs every requirement")
+    else:
+        broken = list(requirements)
+        unknown = [r for r in broken if r not in spec.names]
+        if not broken or unknown:
+            raise ValueError(f"adapt_attacker: requirements must be a non-empty list of the spec's "
+                             f"({', '.join(spec.names)}), got {broken!r}")
     adapted = copy.deepcopy(attacker)
     if steps <= 0:
         return adapted.requires_grad_(False)
@@ -130,7 +154,7 @@ def adapt_attacker(
                        temperature=config.temperature_at(last), clip=config.grad_clip,
                        where=f"adapting the attacker to {name or 'a controller'} before evaluation",
                        falsify=objective == "falsify",
-                       falsify_requirements=certified_names(system, spec))
+                       falsify_requirements=broken)
     return adapted.requires_grad_(False)
 
 
@@ -138,7 +162,9 @@ def adapted_attacker(system: System, spec: Any, controller: Controller, attacker
                      config: TrainConfig, steps: int, **kw: Any) -> AttackerPopulation:
     """The attacker evaluation plays against ``controller``: the training copy and the falsifier
     copy of ``attacker`` (:func:`adapt_attacker` with each of :data:`OBJECTIVES`), ``2 K``
-    members, frozen. With ``steps <= 0``, an unchanged copy of ``attacker`` (``K`` members).
+    members, frozen; with ``config.eval_falsifier_per_requirement`` and ``R >= 2`` certified
+    requirements, then one falsifier copy per certified requirement, ``(2 + R) K`` members.
+    With ``steps <= 0``, an unchanged copy of ``attacker`` (``K`` members).
 
     Arguments (``seed``, ``name`` as keywords) and errors as :func:`adapt_attacker`.
     """
@@ -146,4 +172,8 @@ def adapted_attacker(system: System, spec: Any, controller: Controller, attacker
         return adapt_attacker(system, spec, controller, attacker, config, 0, **kw)
     copies = [adapt_attacker(system, spec, controller, attacker, config, steps, objective=objective, **kw)
               for objective in OBJECTIVES]
+    certified = certified_names(system, spec)
+    if config.eval_falsifier_per_requirement and len(certified) > 1:
+        copies += [adapt_attacker(system, spec, controller, attacker, config, steps, objective="falsify",
+                                  requirements=[name], **kw) for name in certified]
     return AttackerPopulation.joined(*copies)

@@ -122,6 +122,13 @@ class TrainConfig:
         eval_attacker_batch: initial states per adaptation step (``None``: ``batch_size``).
             Where few states can be falsified (a few percent), a training-sized batch holds a
             handful of them per step, and the falsifier's gradient is mostly noise.
+        eval_falsifier_per_requirement: with two or more certified requirements, the evaluated
+            attacker also gets one falsifier copy per certified requirement, each breaking that
+            requirement alone (``2 + R`` copies instead of 2; the adaptation costs that much more).
+            The joint falsifier follows the gradient of whichever requirement is lowest in each
+            rollout, and learns the attack that works on most states; a state that only another
+            requirement's attack breaks (cart-pole: a target running away with full friction on
+            the distance) is left to chance.
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -170,6 +177,7 @@ class TrainConfig:
     eval_attacker_horizon: int | None = None
     eval_attacker_lr: float | None = None
     eval_attacker_batch: int | None = None
+    eval_falsifier_per_requirement: bool = False
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"

@@ -282,6 +282,10 @@ class CartPole(System):
         # settings it falsified fewer states than the scripted runaway against lqr_smc.
         "eval_attacker_steps": 200, "eval_attacker_horizon": 200, "eval_attacker_lr": 0.02,
         "eval_attacker_batch": 512,
+        # And a falsifier per requirement: the joint one learnt reversals that break the angle
+        # and missed distance-margin states that a full-friction runaway breaks (lqr_smc, seed 2:
+        # 42 states vs the scripted runaway's 44; with the angle and distance copies, 53).
+        "eval_falsifier_per_requirement": True,
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:

@@ -269,3 +269,60 @@ def test_the_falsifier_breaks_the_certified_requirements(toy, toy_spec, fast_con
     monkeypatch.undo()
     for p, q in zip(trained.parameters(), adapt_attacker(toy, toy_spec, pd, pop, cfg, 20, seed=1).parameters()):
         torch.testing.assert_close(p, q)
+
+
+def test_a_falsifier_per_requirement_is_opt_in(toy, toy_spec, fast_config):
+    """``eval_falsifier_per_requirement``: the training copy, the joint falsifier, then one
+    falsifier per certified requirement breaking that one alone; off, or with one certified
+    requirement, the two copies as before."""
+    cfg = fast_config("batch_size=16", "lr_attacker=0.05")
+    pop = AttackerPopulation(toy, members=2, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    names = list(toy_spec.names)
+    assert len(names) >= 2
+    on = cfg.replace(eval_falsifier_per_requirement=True)
+    every = adapted_attacker(toy, toy_spec, pd, pop, on, 5, seed=1)
+    parts = [adapt_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1),
+             adapt_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1, objective="falsify")]
+    parts += [adapt_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1, objective="falsify", requirements=[n])
+              for n in names]
+    assert every.members == 2 * (2 + len(names))
+    for p, *qs in zip(every.parameters(), *(q.parameters() for q in parts)):
+        torch.testing.assert_close(p, torch.cat(qs))
+    # Each one-requirement copy lowers its own requirement's falsification; one of them is the
+    # joint copy where that requirement is the lowest in every rollout, not all of them.
+    game = Game(toy, toy_spec, cfg.h)
+    init = toy.sample_initial(64, torch.Generator().manual_seed(9), "test")
+
+    def value(attacker, name):
+        with torch.no_grad():
+            return game.falsification_against_population(init, pd, attacker, cfg.H, requirements=[name],
+                                                         generator=torch.Generator().manual_seed(9)).mean()
+
+    for name, part in zip(names, parts[2:]):
+        assert value(part, name) < value(pop, name)
+    assert any(any(not torch.equal(p, q) for p, q in zip(part.parameters(), parts[1].parameters()))
+               for part in parts[2:])
+    off = adapted_attacker(toy, toy_spec, pd, pop, cfg, 5, seed=1)
+    assert off.members == 4
+
+
+def test_a_falsifier_per_requirement_needs_two_certified(toy, toy_spec, fast_config, monkeypatch):
+    cfg = fast_config("batch_size=16", "lr_attacker=0.05", "eval_falsifier_per_requirement=true")
+    pop = AttackerPopulation(toy, members=1, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    pd = toy.baselines()["pd"]
+    monkeypatch.setattr(toy, "certified_requirements", lambda spec: ("speed",), raising=False)
+    assert adapted_attacker(toy, toy_spec, pd, pop, cfg, 2, seed=1).members == 2
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"requirements": []}, "non-empty"),
+    ({"requirements": ["nope"]}, "non-empty list of the spec's"),
+    ({"requirements": ["speed"], "objective": "J"}, "objective='falsify'"),
+])
+def test_falsifier_requirements_are_checked(toy, toy_spec, fast_config, kw, message):
+    cfg = fast_config("batch_size=8")
+    pop = AttackerPopulation(toy, members=1, hidden=(6,), generator=torch.Generator().manual_seed(0))
+    kw = {"objective": "falsify", **kw}
+    with pytest.raises(ValueError, match=message):
+        adapt_attacker(toy, toy_spec, toy.baselines()["pd"], pop, cfg, 1, seed=1, **kw)
