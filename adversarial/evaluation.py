@@ -133,6 +133,44 @@ class Evaluation:
         """``pair``'s robustness per requirement, restricted to :attr:`certified`."""
         return {k: v for k, v in pair.robustness.items() if not self.certified or k in self.certified}
 
+    def falsified(self, controller: str, environment: str) -> np.ndarray:
+        """``[N]`` bool: the test states where ``environment`` makes ``controller`` violate some
+        requirement of :attr:`certified` (what the score and the attacker's strength count)."""
+        scores = self.certified_scores(self.pairs[controller, environment])
+        return ~np.stack([satisfied(r) for r in scores.values()]).all(axis=0)
+
+    def attacker_strength(self) -> list[dict[str, Any]]:
+        """Per controller, the share of all test states (lost ones included) the attacker
+        falsifies beside the best scripted environment's: a weaker attacker is a weak test
+        generator, and a controller that looks good against it may only face a weak attacker.
+
+        Returns:
+            ``{"controller", "states", "attacker", "best_scripted", "scripted",
+            "at_least_as_strong"}`` dicts (``best_scripted`` ``None`` without scripted
+            environments); empty without an attacker.
+
+        Example:
+            >>> ok, bad = np.array([0.1, 0.2]), np.array([-0.1, 0.2])
+            >>> ev = Evaluation(rows=[], certification={}, codes=np.zeros(2), falsification=[],
+            ...                 scenarios=[], time=np.zeros(1), initial=None, controllers=["pd"],
+            ...                 environments=["attacker", "brake"],
+            ...                 pairs={("pd", "attacker"): PairResult("pd", "attacker", {"r": bad}, bad),
+            ...                        ("pd", "brake"): PairResult("pd", "brake", {"r": ok}, ok)})
+            >>> ev.attacker_strength()[0]["attacker"], ev.attacker_strength()[0]["at_least_as_strong"]
+            (0.5, True)
+        """
+        if ATTACKER not in self.environments:
+            return []
+        out = []
+        for c in self.controllers:
+            rates = {e: float(self.falsified(c, e).mean()) for e in self.environments}
+            scripted = {e: v for e, v in rates.items() if e != ATTACKER}
+            best = max(scripted, key=scripted.__getitem__, default=None)
+            out.append({"controller": c, "states": int(len(self.codes)), "attacker": rates[ATTACKER],
+                        "best_scripted": best, "scripted": scripted.get(best, 0.0),
+                        "at_least_as_strong": rates[ATTACKER] >= scripted.get(best, 0.0)})
+        return out
+
 
 def satisfied(rho: np.ndarray) -> np.ndarray:
     """The verdict of a robustness value: ``rho >= 0``, the convention of ``stl check`` (a signal

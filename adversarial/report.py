@@ -11,6 +11,8 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
      "certification": {"viable": int, "lost": int, "undetermined": int},
      "falsification": [{"controller", "environment", "lost_states", "requirements",
                         "falsified_fraction"}, ...],
+     "attacker_strength": [{"controller", "states", "attacker", "best_scripted", "scripted",
+                            "at_least_as_strong"}, ...],
      "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
                     "requirements": {name: robustness}, "why", "best_other",
                     "best_other_robustness", "file"}, ...],
@@ -278,6 +280,16 @@ def _markdown(report: Mapping[str, Any]) -> str:
         out.append(f"| {r['controller']} | {r['environment']} | {r['test_set']} | {r['requirement']} "
                    f"| {r['satisfied_fraction']:.3f} | {_fmt(r['robustness_mean'])} "
                    f"| {_fmt(r['robustness_min'])} |")
+    if report.get("attacker_strength"):
+        out += ["", "## Attacker strength", "",
+                "Share of all test states in which the attacker makes the controller violate a "
+                "requirement the certificate covers, beside the best scripted environment's: a "
+                "weaker attacker is a weak test generator.", "",
+                "| controller | attacker | best scripted | verdict |", "|---|---:|---|---|"]
+        for r in report["attacker_strength"]:
+            scripted = "-" if r["best_scripted"] is None else f"{r['best_scripted']} {r['scripted']:.3f}"
+            verdict = "at least as strong" if r["at_least_as_strong"] else "**weaker**"
+            out.append(f"| {r['controller']} | {r['attacker']:.3f} | {scripted} | {verdict} |")
     if report["falsification"]:
         out += ["", "## Falsification on lost states", "",
                 "Share of the lost test states in which the environment violates a requirement "
@@ -369,6 +381,7 @@ def write_report(
         "certification": ev.certification,
         "reported_requirements": list(ev.reported),
         "falsification": ev.falsification,
+        "attacker_strength": ev.attacker_strength(),
         "scenarios": scenarios,
         "scenario_spec": SCENARIO_SPEC if scenarios and ev.spec is not None else None,
         "plots": [str(p.relative_to(run_dir)) for p in plot_files],

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation, satisfied
+from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import Verdict
 
 __all__ = ["SCORE_JSON", "Score", "progress_score", "read_score", "score_evaluation"]
@@ -122,7 +122,7 @@ def score_evaluation(evaluation: Evaluation) -> Score:
     rates = {}
     for env in evaluation.environments:
         pair = evaluation.pairs[DEFENDER, env]
-        ok_all = np.stack([satisfied(r) for r in evaluation.certified_scores(pair).values()]).all(axis=0)
+        ok_all = ~evaluation.falsified(DEFENDER, env)
         rates[env] = float(1.0 - ok_all.mean())
         if n == 0:
             continue

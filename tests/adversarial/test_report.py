@@ -91,3 +91,44 @@ def test_report_md_leads_with_the_compact_tables(report_dir):
     assert compact < full
     assert "**position: satisfied fraction, test set 'all'**" in md
     assert "| controller | attacker | zero | push |" in md
+
+
+def test_attacker_strength_per_controller(report_dir):
+    """One row per controller: the attacker's falsified share beside the best scripted
+    environment's, recomputed here from the evaluation rows' own definition (some requirement
+    violated); the defender's row is the score's."""
+
+    report = json.loads((report_dir / "report.json").read_text())
+    rows = report["attacker_strength"]
+    assert [r["controller"] for r in rows] == ["defender", "pd"]
+    for r in rows:
+        assert set(r) == {"controller", "states", "attacker", "best_scripted", "scripted", "at_least_as_strong"}
+        assert 0 <= r["attacker"] <= 1 and 0 <= r["scripted"] <= 1 and r["states"] > 0
+        assert r["at_least_as_strong"] == (r["attacker"] >= r["scripted"])
+        per_req = {x["requirement"]: x["satisfied_fraction"] for x in report["evaluation"]
+                   if x["controller"] == r["controller"] and x["environment"] == "attacker"
+                   and x["test_set"] == "all"}
+        # The union of the violations is at least each requirement's and at most their sum.
+        assert max(1 - v for v in per_req.values()) - 1e-9 <= r["attacker"] <= sum(1 - v for v in per_req.values()) + 1e-9
+    md = (report_dir / "report.md").read_text()
+    assert "## Attacker strength" in md and "| defender |" in md.split("## Attacker strength")[1]
+
+
+def test_a_weaker_attacker_is_flagged():
+    import numpy as np
+
+    from adversarial.evaluation import Evaluation, PairResult
+    from adversarial.report import _markdown
+
+    bad, ok = np.array([-0.1, 0.2, 0.3]), np.array([-0.1, -0.2, 0.3])
+    ev = Evaluation(rows=[], certification={}, codes=np.zeros(3), falsification=[], scenarios=[],
+                    time=np.zeros(1), initial=None, controllers=["pd"], environments=["attacker", "runaway"],
+                    pairs={("pd", "attacker"): PairResult("pd", "attacker", {"r": bad}, bad),
+                           ("pd", "runaway"): PairResult("pd", "runaway", {"r": ok}, ok)})
+    (row,) = ev.attacker_strength()
+    assert row["best_scripted"] == "runaway" and not row["at_least_as_strong"]
+    assert row["attacker"] == pytest.approx(1 / 3) and row["scripted"] == pytest.approx(2 / 3)
+    md = _markdown({"plugin": "x", "iterations": 1, "train_seconds": 1.0, "evaluation": [],
+                    "certification": {"viable": 0, "lost": 0, "undetermined": 3}, "falsification": [],
+                    "attacker_strength": [row], "scenarios": [], "plots": []})
+    assert "| pd | 0.333 | runaway 0.667 | **weaker** |" in md
