@@ -21,7 +21,8 @@ Test sets: ``"all"``; if :meth:`System.certify` certifies any state, also ``"via
 ``"lost"`` (each only when non-empty), and ``"not lost"`` (viable and undetermined: every state
 some defender might save) when there are both lost and undetermined states. On lost states the
 *falsification rate* of an environment against a controller is the share of them where some
-requirement is violated.
+requirement is violated. On all test states, :meth:`Evaluation.attacker_strength` sets the
+attacker's falsified share beside the best scripted environment's, per controller.
 
 Rows also cover the plugin's :meth:`System.report_requirements` (e.g. one per part of the
 system), scored on the same rollouts; they are reported only: the worst attacker member, the
@@ -29,7 +30,8 @@ scenarios and the falsification rates are those of the spec's requirements.
 
 With ``eval_attacker_steps > 0`` the attacker is first adapted to each controller (see
 :mod:`adversarial.adaptation`): the defender and every baseline each face two copies of the trained
-attacker that were trained further against them (one on J, one as a falsifier; ``2 K`` members),
+attacker that were trained further against them (one on J, one as a falsifier; ``2 K`` members,
+more with ``eval_falsifier_per_requirement``),
 so that a baseline is not scored against an attacker that never saw it.
 
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same

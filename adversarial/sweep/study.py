@@ -4,7 +4,9 @@ For every row of the runs' evaluation (controller, environment, test set, requir
 satisfied fraction's mean, minimum and 95% confidence interval over the seeds (Student's t:
 ``mean +- t(0.975, K-1) * sd / sqrt(K)``, with the sample standard deviation, clipped to
 the quantity's range; no interval for K = 1), and the same for the sweep score and the
-training time. Seeds whose run failed are counted and listed, never averaged in.
+training time. Seeds whose run failed are counted and listed, never averaged in. The
+attacker's strength (its falsified share beside the best scripted environment's, per
+controller) is listed seed by seed, not averaged: it is a check each seed must pass.
 
 Example:
     >>> s = summarise_values([0.9, 1.0, 0.95])
@@ -26,7 +28,8 @@ from typing import Any
 
 from adversarial.score import read_score
 
-__all__ = ["STUDY_CSV", "STUDY_JSON", "STUDY_MD", "study", "summarise_values", "write_study"]
+__all__ = ["STUDY_CSV", "STUDY_JSON", "STUDY_MD", "strength_table", "study", "summarise_values",
+           "write_study"]
 
 STUDY_CSV, STUDY_JSON, STUDY_MD = "study.csv", "study.json", "study.md"
 _KEY = ("controller", "environment", "test_set", "requirement")
@@ -61,14 +64,15 @@ def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
 
     Returns:
         ``{"seeds": [...], "failed": [{"run_dir", "error"}], "rows": [...], "score": {...},
-        "train_seconds": {...}}``; each row is the evaluation key plus the statistics of its
-        satisfied fraction.
+        "train_seconds": {...}, "strength": [...]}``; each row is the evaluation key plus the
+        statistics of its satisfied fraction; ``strength`` holds each seed's report rows
+        ``attacker_strength`` with a ``seed`` key (none from a report written before them).
     """
     from adversarial.sweep.trial import read_error
 
     seeds, failed = [], []
     per_key: dict[tuple, list[float]] = {}
-    scores, seconds = [], []
+    scores, seconds, strength = [], [], []
     for run_dir in run_dirs:
         report_path = run_dir / "report.json"
         score = read_score(run_dir)
@@ -80,12 +84,45 @@ def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
         seeds.append(config["seed"])
         for row in report["evaluation"]:
             per_key.setdefault(tuple(row[k] for k in _KEY), []).append(row["satisfied_fraction"])
+        strength += [{"seed": config["seed"], **r} for r in report.get("attacker_strength", [])]
         scores.append(score.value)
         seconds.append(float(report["train_seconds"]))
     unit = (0.0, 1.0)
     rows = [{**dict(zip(_KEY, key)), **summarise_values(v, unit)} for key, v in per_key.items()]
     return {"seeds": seeds, "failed": failed, "rows": rows, "score": summarise_values(scores, unit),
-            "train_seconds": summarise_values(seconds, (0.0, math.inf))}
+            "train_seconds": summarise_values(seconds, (0.0, math.inf)), "strength": strength}
+
+
+def strength_table(result: dict[str, Any]) -> list[str]:
+    """Markdown lines: per controller (rows) and seed (columns), the attacker's falsified share
+    of all test states beside the best scripted environment's (``**weaker**`` where it is
+    below); no lines when the runs' reports have no such rows.
+
+    Example:
+        >>> r = {"strength": [{"seed": 0, "controller": "pd", "attacker": 0.05, "best_scripted": "runaway",
+        ...                    "scripted": 0.04, "at_least_as_strong": True}]}
+        >>> strength_table(r)[-1]
+        '| pd | 0.050 vs runaway 0.040 |'
+    """
+    entries = result.get("strength") or []
+    if not entries:
+        return []
+    seeds = list(dict.fromkeys(e["seed"] for e in entries))
+    by = {(e["controller"], e["seed"]): e for e in entries}
+    out = ["| controller | " + " | ".join(f"seed {s}" for s in seeds) + " |",
+           "|---|" + "---:|" * len(seeds)]
+    for c in dict.fromkeys(e["controller"] for e in entries):
+        cells = []
+        for s in seeds:
+            e = by.get((c, s))
+            if e is None:
+                cells.append("-")
+                continue
+            text = f"{e['attacker']:.3f}" + ("" if e["best_scripted"] is None
+                                             else f" vs {e['best_scripted']} {e['scripted']:.3f}")
+            cells.append(text if e["at_least_as_strong"] else f"**weaker**: {text}")
+        out.append(f"| {c} | " + " | ".join(cells) + " |")
+    return out
 
 
 def _fmt(x: float, digits: int = 3) -> str:
@@ -140,6 +177,11 @@ def markdown(result: dict[str, Any], title: str, level: int = 1) -> str:
                      for e in envs]
             out.append(f"| {c} | " + " | ".join(cells) + " |")
         out.append("")
+    table = strength_table(result)
+    if table:
+        out += [f"{'#' * (level + 1)} attacker strength", "",
+                "Share of all test states the attacker falsifies (a certified requirement "
+                "violated) beside the best scripted environment's, seed by seed.", "", *table, ""]
     return "\n".join(out)
 
 

@@ -67,6 +67,12 @@ def test_seeds_study(registered_toy, local_ray, tmp_path):
         assert stats["ci_low"] <= stats["mean"] <= stats["ci_high"]
     assert "mean [95% confidence interval] (minimum)" in (out / "study.md").read_text()
     assert (out / "study.csv").read_text().startswith("metric,controller,environment")
+    # The attacker's strength, seed by seed (a check each seed must pass, never averaged).
+    strength = result["strength"]
+    assert sorted({(e["seed"], e["controller"]) for e in strength}) == [
+        (s, c) for s in (5, 6) for c in ("defender", "pd")]
+    md = (out / "study.md").read_text()
+    assert "## attacker strength" in md and "| seed 5 | seed 6 |" in md
 
 
 def test_resume_after_an_interruption_keeps_finished_trials(registered_toy, local_ray, tmp_path):
