@@ -282,7 +282,15 @@ def plot_runs(
             ax.legend(handles=[Line2D([], [], color="grey", linestyle=_STYLES[j % len(_STYLES)], label=n)
                                for j, n in enumerate(names)], loc="best", fontsize="small")
     if len(axes):
-        axes[0].legend(loc="best", fontsize="small")
+        from matplotlib.lines import Line2D
+
+        # One entry per run (not per line: a panel of several keys draws each run several
+        # times), beside the first panel's legend of line styles if it has one.
+        styles = axes[0].get_legend()
+        if styles is not None:
+            axes[0].add_artist(styles)
+        axes[0].legend(handles=[Line2D([], [], color=f"C{i}", label=label) for i, label in enumerate(runs)],
+                       loc="upper left" if styles is not None else "best", fontsize="small")
         axes[-1].set_xlabel(f"time [{unit}]")
     return list(axes)
 

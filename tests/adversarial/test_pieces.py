@@ -223,3 +223,10 @@ def test_panels_group_keys():
     axes = plot_runs(Figure(), np.arange(3.0), runs, [Panel(("x", "v"), "state", legend=("x", "v"))], system)
     assert len(axes) == 1 and len(axes[0].lines) == 2
     assert len(default_panels(system)) == 4
+    # Two legends on a first panel of several keys: the line styles, and each run once.
+    runs["b"] = runs["a"]
+    axes = plot_runs(Figure(), np.arange(3.0), runs, [Panel(("x", "v"), "state", legend=("x", "v"))], system)
+    from matplotlib.legend import Legend
+
+    legends = [a for a in axes[0].get_children() if isinstance(a, Legend)]
+    assert sorted(tuple(t.get_text() for t in leg.get_texts()) for leg in legends) == [("a", "b"), ("x", "v")]
