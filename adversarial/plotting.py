@@ -252,6 +252,8 @@ def plot_runs(
         (['x [m]', 'a (defender) [N]', 'w (attacker)'], 'time [min]')
     """
     time = np.asarray(time)
+    from matplotlib.lines import Line2D
+
     unit = time_unit if time_unit is not None else getattr(system, "time_unit", "s")
     axes = figure.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, panel in zip(axes, panels):
@@ -276,14 +278,10 @@ def plot_runs(
         ax.set_ylabel(f"{panel.label} [{panel.unit}]" if panel.unit else panel.label)
         ax.grid(alpha=0.3)
         if len(panel.keys) > 1:
-            from matplotlib.lines import Line2D
-
             names = panel.legend or panel.keys
             ax.legend(handles=[Line2D([], [], color="grey", linestyle=_STYLES[j % len(_STYLES)], label=n)
                                for j, n in enumerate(names)], loc="best", fontsize="small")
     if len(axes):
-        from matplotlib.lines import Line2D
-
         # One entry per run (not per line: a panel of several keys draws each run several
         # times), beside the first panel's legend of line styles if it has one.
         styles = axes[0].get_legend()
