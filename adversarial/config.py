@@ -31,8 +31,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["TrainConfig", "parse_override", "read_config_file", "requirement_weights", "resolve_config",
-           "user_values"]
+__all__ = ["TrainConfig", "parse_override", "read_config_file", "requirement_margins", "requirement_weights",
+           "resolve_config", "user_values"]
 
 
 
@@ -71,6 +71,12 @@ class TrainConfig:
             paper's J, where a violation costs as much as the same margin gains; larger values
             make training care about violations, not margins: see
             :func:`adversarial.objective.weigh_violations`).
+        violation_margins: ``NAME=MARGIN`` pairs: in training's J, a window of requirement
+            ``NAME`` counts as violated (``violation_weight`` times) below ``MARGIN`` instead of
+            below 0, in the requirement's robustness units (empty: below 0 for all). Training
+            only: satisfaction, the adapted attacker and evaluation keep the spec's bounds. A
+            defender trained on the bound itself settles on it, and a state it has not met
+            exactly may then land a hair past it; a margin makes it keep some room.
         temperature: smooth-semantics temperature (``None``: the backend's default).
         temperature_final: if set, the temperature moves geometrically from ``temperature`` to
             ``temperature_final`` over training.
@@ -159,6 +165,7 @@ class TrainConfig:
     grad_clip: float | None = 10.0
     semantics: str = "exact"
     violation_weight: float = 1.0
+    violation_margins: tuple[str, ...] = field(default_factory=tuple)
     temperature: float | None = None
     temperature_final: float | None = None
     attacker_hidden: tuple[int, ...] = (10,)
@@ -253,6 +260,10 @@ def _validate(cfg: TrainConfig) -> None:
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
     need(positive(cfg.violation_weight) and cfg.violation_weight >= 1, "violation_weight",
          "a finite number >= 1 (1: the paper's J)")
+    need(_weight_pairs(cfg.violation_margins) is not None, "violation_margins",
+         "NAME=MARGIN pairs, each name once, margins finite and >= 0")
+    need(not cfg.violation_margins or cfg.violation_weight > 1, "violation_margins",
+         "empty with violation_weight = 1 (a margin only moves where the weight starts)")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
         need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,
@@ -295,6 +306,16 @@ def requirement_weights(cfg: TrainConfig) -> dict[str, float]:
         {'energy': 0.5}
     """
     return _weight_pairs(cfg.scripted_mix_weights) or {}
+
+
+def requirement_margins(cfg: TrainConfig) -> dict[str, float]:
+    """``cfg.violation_margins`` as a mapping (the pairs are checked when ``cfg`` is built).
+
+    Example:
+        >>> requirement_margins(TrainConfig(violation_weight=100, violation_margins=("angle=0.005",)))
+        {'angle': 0.005}
+    """
+    return _weight_pairs(cfg.violation_margins) or {}
 
 
 def _unknown_key(key: str, where: str) -> ConfigError:

@@ -139,6 +139,9 @@ class Game:
         mixed_weights: requirement name -> weight in the J of the defender's ``scripted_mix``
             rows (:meth:`defender_objective`) instead of the spec's; every other J (the
             attackers', the worst case, evaluation) keeps the spec's weights.
+        violation_margins: requirement name -> the robustness below which its windows count
+            as violated in J (default 0; :func:`~adversarial.objective.weigh_violations`). The
+            satisfied flags and falsification keep the spec's bounds.
     """
 
     system: System
@@ -147,6 +150,7 @@ class Game:
     semantics: str = "exact"
     violation_weight: float = 1.0
     mixed_weights: Mapping[str, float] | None = None
+    violation_margins: Mapping[str, float] | None = None
 
     def windows(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
                 *, generator: torch.Generator | None = None, temperature: float | None = None,
@@ -170,7 +174,7 @@ class Game:
         """
         per_req = self.windows(initial, controller, environment, H, generator=generator,
                                temperature=temperature, where=where)
-        per_req_j = weigh_violations(per_req, self.violation_weight)
+        per_req_j = weigh_violations(per_req, self.violation_weight, self.violation_margins)
         J = combine(self.spec, per_req_j).sum(dim=-1)
         if split is not None and self.mixed_weights:
             mixed = combine(self.spec, {k: v[split:] for k, v in per_req_j.items()}, self.mixed_weights)

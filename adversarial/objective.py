@@ -62,8 +62,9 @@ def window_robustness(
     }
 
 
-def weigh_violations(values: Mapping[str, torch.Tensor], weight: float) -> dict[str, torch.Tensor]:
-    """Robustness with every negative value multiplied by ``weight`` (``1``: unchanged).
+def weigh_violations(values: Mapping[str, torch.Tensor], weight: float,
+                     margins: Mapping[str, float] | None = None) -> dict[str, torch.Tensor]:
+    """Robustness with every value below its margin moved ``weight`` times as far below it.
 
     The paper's J rewards margin and penalises violation at the same rate, so a policy can buy
     a large margin on most windows with a violation on a few: with robustness normalised by the
@@ -72,13 +73,24 @@ def weigh_violations(values: Mapping[str, torch.Tensor], weight: float) -> dict[
     times more than the same margin is worth; the map is continuous and piecewise linear, so
     the satisfied windows keep their gradient.
 
+    ``margins``: requirement -> ``m >= 0`` (default 0): that requirement's windows count as
+    violated below ``m``, ``v -> m + weight * (v - m)``, so that the optimum keeps ``m`` of room
+    instead of settling on the bound.
+
     Example:
         >>> weigh_violations({"r": torch.tensor([0.5, -0.5])}, 10.0)["r"].tolist()
         [0.5, -5.0]
+        >>> weigh_violations({"r": torch.tensor([1.0, 0.0])}, 10.0, {"r": 0.5})["r"].tolist()
+        [1.0, -4.5]
     """
+    margins = margins or {}
     if weight == 1:
         return dict(values)
-    return {name: torch.where(v < 0, weight * v, v) for name, v in values.items()}
+    out = {}
+    for name, v in values.items():
+        m = margins.get(name, 0.0)
+        out[name] = torch.where(v < m, m + weight * (v - m), v) if m else torch.where(v < 0, weight * v, v)
+    return out
 
 
 def falsification(values: Mapping[str, torch.Tensor], shrink: float = FALSIFIED_SHRINK) -> torch.Tensor:

@@ -68,6 +68,10 @@ SPEC_PATH = spec_file("cartpole.stl")
 THETA_REQ, DIST_REQ = 0.2, 2.0  # the requirements' bounds (specs/cartpole.stl)
 #: Largest target offset [m] of the training split's mid-chase states (sample_initial).
 TRAIN_OFFSET = 1.5
+#: Widening of the test box's ``(v, theta, omega)`` ranges in the training split
+#: (sample_initial): a defender's first push from a corner of the test box swings the pole to
+#: ``|omega|`` near 2 rad/s, which training from the test box itself rarely visits.
+TRAIN_WIDEN = (1.3, 1.3, 2.0)
 # Relative slack of the VIABLE certificate's bounds (float64 rounding of 200 matrix powers).
 _VIABLE_SLACK = 1e-9
 # Slack of the LOST certificate [m]: every defender must leave the band by more than this.
@@ -275,6 +279,11 @@ class CartPole(System):
         # angle from 0.991 of the states against it (lqr_smc: 1.000); docs/cartpole.md.
         "scripted_envs": ("still", "reversals", "reversals_free", "runaway"), "attackers": 2,
         "attacker_bias_spread": 2.0, "violation_weight": 100.0,
+        # Windows count as violated 15 mrad short of 0.2 rad and 6 cm short of 2 m (0.01 and
+        # 0.002 normalised): on the bounds themselves the defender lost 1-6 states to the
+        # scripted reversals, each a few mrad past 0.2 rad in the first 0.2 s, where lqr_smc
+        # kept 4-7 mrad of room; docs/cartpole.md, "Training".
+        "violation_margins": ("angle=0.01", "distance=0.002"),
         "scripted_mix": 0.25, "scripted_mix_envs": ("still", "reversals_free"),
         # The attacker's adaptation before evaluation: on the test horizon (a falsifier adapted
         # on 100 steps never played steps 100-200), at 4x the training rate and batch (a few
@@ -370,12 +379,14 @@ class CartPole(System):
         ``omega ~ U(-1, 1)`` rad/s, ``target = x + U(-offset, offset)``; the last target
         velocity, friction and force 0.
 
-        Train: each state is drawn from the test distribution with probability 1/2, otherwise
-        mid-chase: the target already moving (last velocity ``U(-V, V)``, ``V = target_speed``),
-        the cart at that velocity ``+ U(-1, 1)`` m/s and up to ``TRAIN_OFFSET`` m off the target.
-        Rollouts of 2-5 s from the paper's states never reach the steady chase of a 10 s test,
-        where a defender with a weak position gain settles outside the 2 m band (docs/cartpole.md,
-        "Training").
+        Train: the ranges of ``v``, ``theta`` and ``omega`` are widened by ``TRAIN_WIDEN``
+        (1.3, 1.3, 2); then each state is as drawn with probability 1/2, otherwise mid-chase:
+        the target already moving (last velocity ``U(-V, V)``, ``V = target_speed``), the cart
+        at that velocity plus its own and up to ``TRAIN_OFFSET`` m off the target. Rollouts of
+        2-5 s from the paper's states never reach the steady chase of a 10 s test, where a
+        defender with a weak position gain settles outside the 2 m band; and the test box's
+        corners (fast cart, falling pole) are where a defender trained inside the box alone
+        leaned the pole a few mrad past 0.2 rad (docs/cartpole.md, "Training").
 
         Raises:
             ValueError: ``split`` is not ``"train"`` or ``"test"``, or ``n < 0``.
@@ -390,6 +401,8 @@ class CartPole(System):
         x, v, theta, omega, off = (u * half).unbind(-1)
         v_target = torch.zeros_like(x)
         if split == "train":
+            widen = torch.tensor(TRAIN_WIDEN, dtype=dtype, device=u.device)
+            v, theta, omega = (torch.stack((v, theta, omega), dim=-1) * widen).unbind(-1)
             chase = 2 * torch.rand(n, 3, generator=generator, dtype=dtype, device=generator.device) - 1
             wide = chase[:, 0] > 0
             v_target = torch.where(wide, p.target_speed * chase[:, 1], v_target)

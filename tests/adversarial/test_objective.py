@@ -65,3 +65,23 @@ def test_violation_weight_scales_only_the_violated_windows():
     J = combine(spec, weighted).sum(dim=-1)
     negative = combine(spec, {k: v.clamp(max=0) for k, v in per.items()}).sum(dim=-1)
     np.testing.assert_allclose(J.numpy(), _naive(spec, signals, 4, 0.05) + 6 * negative.numpy(), rtol=1e-12)
+
+
+def test_violation_margins_move_the_kink_and_keep_the_map_continuous():
+    spec = parse_spec(SPEC)
+    gen = torch.Generator().manual_seed(2)
+    signals = {"x": torch.randn(4, 12, generator=gen, dtype=torch.float64),
+               "v": torch.randn(4, 12, generator=gen, dtype=torch.float64)}
+    per = window_robustness(spec, signals, 4, dt=0.05)
+    name, other = list(per)
+    m = float(per[name].abs().median())
+    weighted = weigh_violations(per, 7.0, {name: m})
+    rho = per[name]
+    assert ((rho > 0) & (rho < m)).any()  # some satisfied windows are inside the margin
+    torch.testing.assert_close(weighted[name], torch.where(rho < m, m + 7 * (rho - m), rho), rtol=0, atol=0)
+    torch.testing.assert_close(weighted[other], weigh_violations(per, 7.0)[other], rtol=0, atol=0)
+    # continuous at the margin, and the slope below it is the weight's
+    at = torch.tensor([m - 1e-9, m, m + 1e-9], dtype=torch.float64)
+    out = weigh_violations({name: at}, 7.0, {name: m})[name]
+    np.testing.assert_allclose(out.numpy(), [m - 7e-9, m, m + 1e-9], rtol=0, atol=1e-15)
+    assert weigh_violations(per, 1.0, {name: m}) == per  # weight 1: no kink to move

@@ -123,6 +123,38 @@ def test_scripted_mix_weights_are_checked(toy, toy_spec, fast_config, pairs, mes
         Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", f"scripted_mix_weights={pairs}"))
 
 
+def test_violation_margins_change_only_the_J_of_training(toy, toy_spec, fast_config):
+    plain = Trainer(toy, toy_spec, fast_config("violation_weight=10"))
+    margin = Trainer(toy, toy_spec, fast_config("violation_weight=10", "violation_margins=speed=1"))
+    assert margin.game.violation_margins == {"speed": 1.0} and plain.game.violation_margins == {}
+    initial = toy.sample_initial(16, torch.Generator().manual_seed(3))
+    controller = DefenderController(plain.defender)
+    played = [t.game.play(initial, controller, AttackerEnvironment(plain.attacker), 20,
+                          generator=torch.Generator().manual_seed(5)) for t in (plain, margin)]
+    (J0, ok0), (J1, ok1) = played
+    assert torch.equal(ok0, ok1)  # satisfied: the spec's bound, not the margin
+    assert (J1 <= J0 + 1e-6).all() and (J1 < J0 - 1e-6).any()
+    falsified = [t.game.falsification_against_population(initial, controller, plain.attacker, 20,
+                                                         generator=torch.Generator().manual_seed(5))
+                 for t in (plain, margin)]
+    torch.testing.assert_close(falsified[1], falsified[0])
+
+
+@pytest.mark.parametrize(("pairs", "message"), [
+    ("sped=0.1", "violation_margins: the spec has no requirement 'sped'.*speed"),
+    ("speed=-0.1", "violation_margins = .*NAME=MARGIN"),
+    ("speed", "violation_margins = .*NAME=MARGIN"),
+])
+def test_violation_margins_are_checked(toy, toy_spec, fast_config, pairs, message):
+    with pytest.raises(ConfigError, match=message):
+        Trainer(toy, toy_spec, fast_config("violation_weight=10", f"violation_margins={pairs}"))
+
+
+def test_violation_margins_need_a_violation_weight(fast_config):
+    with pytest.raises(ConfigError, match="violation_margins = .*violation_weight = 1"):
+        fast_config("violation_weight=1", "violation_margins=speed=0.1")
+
+
 def test_scripted_mix_envs_are_checked(toy, toy_spec, fast_config):
     with pytest.raises(ConfigError, match="scripted_mix_envs.*'zeor'"):
         Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", "scripted_mix_envs=zeor"))

@@ -20,6 +20,7 @@ from stl.spec import load_spec
 from stl_adversarial_plugins.cartpole import (
     SPEC_PATH,
     TRAIN_OFFSET,
+    TRAIN_WIDEN,
     CartPole,
     CartPoleParams,
     LinearWitness,
@@ -117,16 +118,20 @@ def test_sampling_is_seeded_and_in_range(system: CartPole) -> None:
     offset = a[:, 4] - a[:, 0]
     assert offset.abs().max() <= 0.5 and offset.abs().max() > 0.45
     assert (a[:, 5:] == 0).all()
-    # Train: half the paper's states, half mid-chase (the target moving, the cart near its speed).
+    # Train: half the paper's box widened by TRAIN_WIDEN in (v, theta, omega), half mid-chase
+    # (the target moving, the cart near its speed).
     t = system.sample_initial(4000, torch.Generator().manual_seed(3), "train", F64)
     chase = t[:, 5] != 0
     assert 0.45 < chase.double().mean() < 0.55
     paper = t[~chase]
-    assert (paper[:, 1].abs() <= 1).all() and ((paper[:, 4] - paper[:, 0]).abs() <= 0.5).all()
+    wv, wth, wom = TRAIN_WIDEN
+    assert (paper[:, 1].abs() <= wv).all() and (paper[:, 1].abs() > 0.95 * wv).any()
+    assert ((paper[:, 4] - paper[:, 0]).abs() <= 0.5).all()
     assert (t[:, 5].abs() <= system.params.target_speed).all()
-    assert ((t[chase, 1] - t[chase, 5]).abs() <= 1).all()
+    assert ((t[chase, 1] - t[chase, 5]).abs() <= wv).all()
     assert ((t[:, 4] - t[:, 0]).abs() <= TRAIN_OFFSET).all() and (t[:, 4] - t[:, 0]).abs().max() > 1.4
-    assert (t[:, 2].abs() <= 0.1).all() and (t[:, 3].abs() <= 1).all() and (t[:, 6:] == 0).all()
+    assert (t[:, 2].abs() <= 0.1 * wth).all() and (t[:, 2].abs() > 0.095 * wth).any()
+    assert (t[:, 3].abs() <= wom).all() and (t[:, 3].abs() > 0.95 * wom).any() and (t[:, 6:] == 0).all()
     with pytest.raises(ValueError, match="split"):
         system.sample_initial(3, torch.Generator(), "validation")
 
