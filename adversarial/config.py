@@ -263,7 +263,8 @@ def _validate(cfg: TrainConfig) -> None:
     need(_weight_pairs(cfg.violation_margins) is not None, "violation_margins",
          "NAME=MARGIN pairs, each name once, margins finite and >= 0")
     need(not cfg.violation_margins or cfg.violation_weight > 1, "violation_margins",
-         "empty with violation_weight = 1 (a margin only moves where the weight starts)")
+         "empty with violation_weight = 1 (a margin only moves where the weight starts; "
+         "clear it with violation_margins=)")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
         need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,

@@ -50,12 +50,17 @@ def test_smooth_semantics_is_differentiable():
     assert torch.isfinite(x.grad).all() and x.grad.abs().sum() > 0
 
 
-def test_violation_weight_scales_only_the_violated_windows():
+def _random_windows(seed: int):
+    """The spec, random signals ``[4, 12]`` and their window robustness (h = 4)."""
     spec = parse_spec(SPEC)
-    gen = torch.Generator().manual_seed(1)
+    gen = torch.Generator().manual_seed(seed)
     signals = {"x": torch.randn(4, 12, generator=gen, dtype=torch.float64),
                "v": torch.randn(4, 12, generator=gen, dtype=torch.float64)}
-    per = window_robustness(spec, signals, 4, dt=0.05)
+    return spec, signals, window_robustness(spec, signals, 4, dt=0.05)
+
+
+def test_violation_weight_scales_only_the_violated_windows():
+    spec, signals, per = _random_windows(1)
     weighted = weigh_violations(per, 7.0)
     for name, rho in per.items():
         assert (rho < 0).any() and (rho > 0).any()
@@ -68,11 +73,7 @@ def test_violation_weight_scales_only_the_violated_windows():
 
 
 def test_violation_margins_move_the_kink_and_keep_the_map_continuous():
-    spec = parse_spec(SPEC)
-    gen = torch.Generator().manual_seed(2)
-    signals = {"x": torch.randn(4, 12, generator=gen, dtype=torch.float64),
-               "v": torch.randn(4, 12, generator=gen, dtype=torch.float64)}
-    per = window_robustness(spec, signals, 4, dt=0.05)
+    _, _, per = _random_windows(2)
     name, other = list(per)
     m = float(per[name].abs().median())
     weighted = weigh_violations(per, 7.0, {name: m})

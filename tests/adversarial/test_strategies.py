@@ -112,15 +112,18 @@ def test_scripted_mix_weights_reweigh_only_the_mix_rows(toy, toy_spec, fast_conf
     torch.testing.assert_close(J[1], J[0])
 
 
-@pytest.mark.parametrize(("pairs", "message"), [
-    ("sped=2", "scripted_mix_weights: the spec has no requirement 'sped'.*speed"),
-    ("speed", "scripted_mix_weights = .*NAME=WEIGHT"),
-    ("speed=-1", "scripted_mix_weights = .*NAME=WEIGHT"),
-    ("speed=1,speed=2", "scripted_mix_weights = .*NAME=WEIGHT"),
+@pytest.mark.parametrize(("setting", "message"), [
+    ("scripted_mix_weights=sped=2", "scripted_mix_weights: the spec has no requirement 'sped'.*speed"),
+    ("scripted_mix_weights=speed", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("scripted_mix_weights=speed=-1", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("scripted_mix_weights=speed=1,speed=2", "scripted_mix_weights = .*NAME=WEIGHT"),
+    ("violation_margins=sped=0.1", "violation_margins: the spec has no requirement 'sped'.*speed"),
+    ("violation_margins=speed=-0.1", "violation_margins = .*NAME=MARGIN"),
+    ("violation_margins=speed", "violation_margins = .*NAME=MARGIN"),
 ])
-def test_scripted_mix_weights_are_checked(toy, toy_spec, fast_config, pairs, message):
+def test_per_requirement_pairs_are_checked(toy, toy_spec, fast_config, setting, message):
     with pytest.raises(ConfigError, match=message):
-        Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", f"scripted_mix_weights={pairs}"))
+        Trainer(toy, toy_spec, fast_config("scripted_mix=0.5", "violation_weight=10", setting))
 
 
 def test_violation_margins_change_only_the_J_of_training(toy, toy_spec, fast_config):
@@ -138,16 +141,6 @@ def test_violation_margins_change_only_the_J_of_training(toy, toy_spec, fast_con
                                                          generator=torch.Generator().manual_seed(5))
                  for t in (plain, margin)]
     torch.testing.assert_close(falsified[1], falsified[0])
-
-
-@pytest.mark.parametrize(("pairs", "message"), [
-    ("sped=0.1", "violation_margins: the spec has no requirement 'sped'.*speed"),
-    ("speed=-0.1", "violation_margins = .*NAME=MARGIN"),
-    ("speed", "violation_margins = .*NAME=MARGIN"),
-])
-def test_violation_margins_are_checked(toy, toy_spec, fast_config, pairs, message):
-    with pytest.raises(ConfigError, match=message):
-        Trainer(toy, toy_spec, fast_config("violation_weight=10", f"violation_margins={pairs}"))
 
 
 def test_violation_margins_need_a_violation_weight(fast_config):
