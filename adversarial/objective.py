@@ -83,14 +83,11 @@ def weigh_violations(values: Mapping[str, torch.Tensor], weight: float,
         >>> weigh_violations({"r": torch.tensor([1.0, 0.0])}, 10.0, {"r": 0.5})["r"].tolist()
         [1.0, -4.5]
     """
-    margins = margins or {}
     if weight == 1:
         return dict(values)
-    out = {}
-    for name, v in values.items():
-        m = margins.get(name, 0.0)
-        out[name] = torch.where(v < m, m + weight * (v - m), v) if m else torch.where(v < 0, weight * v, v)
-    return out
+    margins = margins or {}
+    return {name: torch.where(v < (m := margins.get(name, 0.0)), m + weight * (v - m), v)
+            for name, v in values.items()}
 
 
 def falsification(values: Mapping[str, torch.Tensor], shrink: float = FALSIFIED_SHRINK) -> torch.Tensor:
