@@ -31,8 +31,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["TrainConfig", "parse_override", "read_config_file", "requirement_margins", "requirement_weights",
-           "resolve_config", "user_values"]
+__all__ = ["TrainConfig", "parse_override", "read_config_file", "requirement_values", "resolve_config",
+           "user_values"]
 
 
 
@@ -299,24 +299,15 @@ def _weight_pairs(pairs: tuple[str, ...]) -> dict[str, float] | None:
     return out
 
 
-def requirement_weights(cfg: TrainConfig) -> dict[str, float]:
-    """``cfg.scripted_mix_weights`` as a mapping (the pairs are checked when ``cfg`` is built).
+def requirement_values(cfg: TrainConfig, key: str) -> dict[str, float]:
+    """A ``NAME=VALUE`` field of ``cfg`` (``scripted_mix_weights``, ``violation_margins``) as a
+    mapping (the pairs are checked when ``cfg`` is built).
 
     Example:
-        >>> requirement_weights(TrainConfig(scripted_mix_weights=("energy=0.5",)))
+        >>> requirement_values(TrainConfig(scripted_mix_weights=("energy=0.5",)), "scripted_mix_weights")
         {'energy': 0.5}
     """
-    return _weight_pairs(cfg.scripted_mix_weights) or {}
-
-
-def requirement_margins(cfg: TrainConfig) -> dict[str, float]:
-    """``cfg.violation_margins`` as a mapping (the pairs are checked when ``cfg`` is built).
-
-    Example:
-        >>> requirement_margins(TrainConfig(violation_weight=100, violation_margins=("angle=0.005",)))
-        {'angle': 0.005}
-    """
-    return _weight_pairs(cfg.violation_margins) or {}
+    return _weight_pairs(getattr(cfg, key)) or {}
 
 
 def _unknown_key(key: str, where: str) -> ConfigError:

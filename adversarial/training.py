@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from adversarial.config import TrainConfig, requirement_margins, requirement_weights
+from adversarial.config import TrainConfig, requirement_values
 from adversarial.errors import ConfigError, TrainingError
 from adversarial.game import Game, adam_step, attacker_phase, frozen
 from adversarial.policies import AttackerPopulation, Defender, DefenderController
@@ -205,8 +205,8 @@ class Trainer:
         self.scripted = self._select_scripted()
         self.mixed = self._select_scripted("scripted_mix_envs")
         self.game = Game(system, spec, config.h, config.semantics, config.violation_weight,
-                         self._per_requirement("scripted_mix_weights", requirement_weights(config)),
-                         self._per_requirement("violation_margins", requirement_margins(config)))
+                         self._per_requirement("scripted_mix_weights"),
+                         self._per_requirement("violation_margins"))
         self.iteration = 0
         self.train_seconds = 0.0
         self.member_J = torch.zeros(config.attackers, dtype=torch.float64)
@@ -229,7 +229,8 @@ class Trainer:
                 )
         return {name: envs[name] for name in names}
 
-    def _per_requirement(self, key: str, values: dict[str, float]) -> dict[str, float]:
+    def _per_requirement(self, key: str) -> dict[str, float]:
+        values = requirement_values(self.config, key)
         names = [req.name for req in self.spec.requirements]
         for name in values:
             if name not in names:
