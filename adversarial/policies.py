@@ -80,14 +80,18 @@ class PopulationMLP(nn.Module):
                     fresh = torch.rand(p.shape, generator=generator, dtype=torch.float64)
                     p.copy_(((2 * fresh - 1) * bound).to(p.dtype))
 
+    def layers(self) -> list[tuple[nn.Parameter, nn.Parameter]]:
+        """``(weight [K, in, out], bias [K, out])`` of each layer, input first."""
+        # Read from the lists' own dicts: ParameterList's indexing costs more than a layer's
+        # arithmetic on a rollout's batch (the networks run once per time step).
+        return list(zip(self.weights._parameters.values(), self.biases._parameters.values()))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``x [K, B, in]`` -> ``[K, B, out]``."""
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(b.unsqueeze(1), x, w)
-            if i < last:
-                x = torch.nn.functional.leaky_relu(x, _SLOPE)
-        return x
+        *hidden, (w_out, b_out) = self.layers()
+        for w, b in hidden:
+            x = torch.nn.functional.leaky_relu(torch.baddbmm(b.unsqueeze(1), x, w), _SLOPE)
+        return torch.baddbmm(b_out.unsqueeze(1), x, w_out)
 
 
 def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:
@@ -137,10 +141,11 @@ class Defender(nn.Module):
     def forward(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
         """``u_a [B, A]``, squashed into ``system.action_bounds(state, "defender")`` (the declared
         box when ``state`` is ``None``)."""
-        x = self.system.normalise_defender_obs(obs).to(self.net.weights[0].dtype)
-        in_dim = self.net.weights[0].shape[1]
+        first, _ = self.net.layers()[0]
+        x = self.system.normalise_defender_obs(obs).to(first.dtype)
+        in_dim = first.shape[1]
         # Every agent's block is one row of the shared network: [B, K * in] -> [1, B * K, in].
-        out = self.net(x.reshape(1, -1, in_dim))[0].reshape(obs.shape[0], -1)
+        out = self.net(x.reshape(1, -1, in_dim)).reshape(obs.shape[0], -1)
         return _squash(self.system, "defender", out, state)
 
 
@@ -221,7 +226,7 @@ class AttackerPopulation(nn.Module):
         if obs.shape[0] % k:
             raise ValueError(f"batch of {obs.shape[0]} rows does not split into {k} attacker blocks")
         x = torch.cat([self.system.normalise_attacker_obs(obs), z], dim=-1)
-        x = x.to(self.net.weights[0].dtype).reshape(k, obs.shape[0] // k, -1)
+        x = x.to(self.net.layers()[0][0].dtype).reshape(k, obs.shape[0] // k, -1)
         out = self.net(x).reshape(obs.shape[0], -1)
         return _squash(self.system, "attacker", out, state)
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 import abc
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,7 @@ class Profile(abc.ABC):
     def value(self, t: float, low: Any, high: Any, memory: Any) -> Any:
         """The component at time ``t``: a float or a ``[B]`` tensor (clipped afterwards).
 
-        ``low`` and ``high`` are the component's bounds now (floats, or ``[B]`` tensors).
+        ``low`` and ``high`` are the component's bounds now (floats, 0-dim or ``[B]`` tensors).
         """
 
     def sequence(self, steps: int, dt: float, low: float, high: float) -> np.ndarray:
@@ -268,15 +269,53 @@ class Scripted(Environment):
         self.profiles = [profiles[n] for n in names]
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> Any:
-        return [p.reset(state.shape[0], generator, state.dtype, state.device) for p in self.profiles]
+        memories = [p.reset(state.shape[0], generator, state.dtype, state.device) for p in self.profiles]
+        low, high = self.system.action_bounds(state, self.player)
+        if low.dim() > 1 or high.dim() > 1:
+            return _ScriptedMemory(memories, None, None, {}, {})
+        # A fixed box (the declared one, [dim]): the profiles see each bound as one 0-dim
+        # tensor, the same objects at every step, so that an action made of numbers and bounds
+        # is recognised and built once per rollout (building it was a sixth of a cart-pole
+        # training step). The values are those of the per-row bounds, bit for bit.
+        box = (list(low.unbind()), list(high.unbind()))
+        marks = {id(b): (side, i) for side, bounds in zip(("low", "high"), box) for i, b in enumerate(bounds)}
+        return _ScriptedMemory(memories, (low, high), box, marks, {})
 
     def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: Any
             ) -> tuple[torch.Tensor, Any]:
-        low, high = (b.expand(state.shape[0], -1)
-                     for b in self.system.action_bounds(state, self.player))
         t = step * self.system.dt
-        columns = []
-        for i, (profile, mem) in enumerate(zip(self.profiles, memory)):
-            v = profile.value(t, low[:, i], high[:, i], mem)
-            columns.append(v if isinstance(v, torch.Tensor) else state.new_full((state.shape[0],), v))
-        return clip_into(torch.stack(columns, dim=-1), low, high), memory
+        batch = state.shape[0]
+        if memory.box is None:
+            low, high = (b.expand(batch, -1) for b in self.system.action_bounds(state, self.player))
+            values = [profile.value(t, low[:, i], high[:, i], mem)
+                      for i, (profile, mem) in enumerate(zip(self.profiles, memory.profiles))]
+            columns = [v if isinstance(v, torch.Tensor) else state.new_full((batch,), v) for v in values]
+            return clip_into(torch.stack(columns, dim=-1), low, high), memory
+        values = [profile.value(t, lo, hi, mem)
+                  for profile, lo, hi, mem in zip(self.profiles, *memory.box, memory.profiles)]
+        low, high = memory.bounds
+        key = tuple(memory.marks.get(id(v), None) if isinstance(v, torch.Tensor) else float(v)
+                    for v in values)
+        if None in key:  # a value computed this step (a sine, a random curve): built anew
+            columns = [v.expand(batch) if isinstance(v, torch.Tensor) else state.new_full((batch,), v)
+                       for v in values]
+            return clip_into(torch.stack(columns, dim=-1), low, high), memory
+        action = memory.actions.get(key)
+        if action is None:
+            action = clip_into(torch.stack([v if isinstance(v, torch.Tensor) else state.new_tensor(v)
+                                            for v in values]), low, high)
+            memory.actions[key] = action
+        return action.expand(batch, -1), memory
+
+
+@dataclass
+class _ScriptedMemory:
+    """A :class:`Scripted` player's rollout memory: its profiles'; with a fixed box (else
+    ``None``), the box ``(low, high)``, its bounds as 0-dim tensors ``(lows, highs)``, their ids
+    (``id -> ("low" | "high", component)``) and the actions built so far, by their values' key."""
+
+    profiles: list[Any]
+    bounds: tuple[torch.Tensor, torch.Tensor] | None
+    box: tuple[list[torch.Tensor], list[torch.Tensor]] | None
+    marks: dict[int, tuple[str, int]]
+    actions: dict[tuple[Any, ...], torch.Tensor]

@@ -39,6 +39,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -124,18 +125,22 @@ class CartPoleParams:
 # --- dynamics ----------------------------------------------------------------------------------
 
 
-def _derivatives(p: CartPoleParams, v, theta, omega, force, mu):
-    """``(x'', theta'')`` of the paper's equations (Sec. 4.1); works on tensors and floats."""
-    sin, cos = (torch.sin, torch.cos) if isinstance(theta, torch.Tensor) else (math.sin, math.cos)
-    s, c = sin(theta), cos(theta)
-    acc = (force - mu * v + p.m_pole * p.length * omega**2 * s - p.m_pole * p.g * c * s) / (
-        p.m_cart + p.m_pole * s**2)
-    return acc, (p.g * s - c * acc) / p.length
+def _cart_accel(p: CartPoleParams, v, s, c, omega, force, mu):
+    """x'' of the paper's equations (Sec. 4.1) from ``s = sin(theta)``, ``c = cos(theta)``."""
+    inner = (p.m_pole * p.length) * omega * omega - (p.m_pole * p.g) * c
+    return (force - mu * v + s * inner) / (p.m_cart + p.m_pole * s * s)
 
 
-def _pole_accel(p: CartPoleParams, theta, acc):
+def _pole_accel(p: CartPoleParams, s, c, acc):
     """theta'' for a given cart acceleration (the pole's equation)."""
-    return (p.g * torch.sin(theta) - torch.cos(theta) * acc) / p.length
+    return (p.g * s - c * acc) / p.length
+
+
+def _derivatives(p: CartPoleParams, v, theta, omega, force, mu):
+    """``(x'', theta'')`` of the paper's equations (Sec. 4.1)."""
+    s, c = torch.sin(theta), torch.cos(theta)
+    acc = _cart_accel(p, v, s, c, omega, force, mu)
+    return acc, _pole_accel(p, s, c, acc)
 
 
 def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
@@ -148,10 +153,12 @@ def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
     the speed limit after it, with the matching impulse ``-cos(theta) dv / l`` on ``omega``.
     """
     if p.integrator == "euler":
-        acc, _ = _derivatives(p, v, theta, omega, force, mu)
-        v_new = leaky_clamp(v + dt * acc, -p.v_max, p.v_max)
-        omega_new = omega + dt * _pole_accel(p, theta, (v_new - v) / dt)
-        return x + dt * v_new, v_new, theta + dt * omega_new, omega_new
+        s, c = torch.sin(theta), torch.cos(theta)
+        acc = _cart_accel(p, v, s, c, omega, force, mu)
+        v_new = leaky_clamp(torch.add(v, acc, alpha=dt), -p.v_max, p.v_max)
+        omega_new = torch.add(omega, _pole_accel(p, s, c, (v_new - v) / dt), alpha=dt)
+        return (torch.add(x, v_new, alpha=dt), v_new, torch.add(theta, omega_new, alpha=dt),
+                omega_new)
 
     def f(state):
         _, vv, th, om = state
@@ -213,6 +220,39 @@ def dare_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, iterat
                 return np.linalg.solve(R + B.T @ P_next @ B, B.T @ P_next @ A)
             P = P_next
     raise ValueError("dare_gain: the Riccati recursion did not converge")
+
+
+@functools.lru_cache(maxsize=64)
+def _constant(values: tuple, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    # Cached: the step and the observations use the same few constants at every step, and
+    # building a tensor costs as much as an op on it. Shared: never written into.
+    return torch.tensor(values, dtype=dtype, device=device)
+
+
+#: Observation columns as rows of the state ``(x, v, theta, omega, target, v_target, mu, force)``:
+#: one matrix product gives the whole observation (``dist = x - target`` included).
+_OBSERVATION_ROWS = (
+    (1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0),  # dist
+    (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),   # v
+    (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),   # theta
+    (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0),   # omega
+    (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0),   # v_target
+    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0),   # mu (the attacker's only)
+)
+#: ``(centre, scale)`` of each observation column for the networks.
+_OBSERVATION_SCALES = ((0.0, DIST_REQ), (0.0, 2.0), (0.0, THETA_REQ), (0.0, 2.0), (0.0, 1.0), (0.5, 0.5))
+
+
+def _observation_matrix(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """``[8, n]``: ``state @ M`` is the first ``n`` observation columns."""
+    return _constant(tuple(zip(*_OBSERVATION_ROWS[:n])), dtype, device)
+
+
+def _normalisation(n: int, dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(shift, factor)`` ``[n]`` with ``(obs - centre) / scale == shift + factor * obs``."""
+    scales = _OBSERVATION_SCALES[:n]
+    return (_constant(tuple(-c / s for c, s in scales), dtype, device),
+            _constant(tuple(1.0 / s for _, s in scales), dtype, device))
 
 
 # --- the system --------------------------------------------------------------------------------
@@ -317,50 +357,52 @@ class CartPole(System):
         """
         p, dt = self.params, self.dt
         x, v, theta, omega, target = state[..., :5].unbind(-1)
-        force = leaky_clamp(u_a[..., 0], -p.force_max, p.force_max)
-        mu = leaky_clamp(u_e[..., 0], 0.0, p.mu_max)
-        v_target = leaky_clamp(u_e[..., 1], -p.target_speed, p.target_speed)
+        low, high = self._action_box(state)
+        force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), low, high).unbind(-1)
         x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
-        # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
+        # The two events below are rare in a rollout, and the step's cost is its op count: their
+        # updates run only when some row needs them (one check each).
         at_end = x_n.abs() >= p.x_max
-        om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
-        v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
-        x_n = x_n.clamp(-p.x_max, p.x_max)
+        if bool(at_end.any()):
+            # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
+            om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
+            v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
+            x_n = x_n.clamp(-p.x_max, p.x_max)
         # A pole that reaches theta_max lies on the track: it stays there (the largest force
         # cannot lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
         was_down = theta.abs() >= p.theta_max
         fallen = was_down | (th_n.abs() >= p.theta_max)
-        side = torch.sign(torch.where(was_down, theta, th_n))
-        th_n = torch.where(fallen, side * p.theta_max, th_n)
-        om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
-        target_n = (target + dt * v_target).clamp(-p.x_max, p.x_max)
+        if bool(fallen.any()):
+            side = torch.sign(torch.where(was_down, theta, th_n))
+            th_n = torch.where(fallen, side * p.theta_max, th_n)
+            om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
+        target_n = torch.add(target, v_target, alpha=dt).clamp(-p.x_max, p.x_max)
         return torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
 
     def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
         """``(x - target, v, theta, omega, v_target)`` ``[B, 5]`` (translation invariant)."""
-        return torch.stack((state[..., 0] - state[..., 4], state[..., 1], state[..., 2],
-                            state[..., 3], state[..., 5]), dim=-1)
+        return state @ _observation_matrix(5, state.dtype, state.device)
 
     def observe_attacker(self, state: torch.Tensor) -> torch.Tensor:
         """The defender's observation plus the last friction coefficient, ``[B, 6]``."""
-        return torch.cat((self.observe_defender(state), state[..., 6:7]), dim=-1)
-
-    @staticmethod
-    def _scale(like: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-        centre = torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, 0.5][:n], dtype=like.dtype, device=like.device)
-        scale = torch.tensor([DIST_REQ, 2.0, THETA_REQ, 2.0, 1.0, 0.5][:n], dtype=like.dtype, device=like.device)
-        return centre, scale
+        return state @ _observation_matrix(6, state.dtype, state.device)
 
     def normalise_defender_obs(self, obs: torch.Tensor) -> torch.Tensor:
         """Fixed scales (independent of the parameters): distance by 2 m, cart speed by 2 m/s,
         angle by 0.2 rad, omega by 2 rad/s, target speed by 1 m/s."""
-        centre, scale = self._scale(obs, 5)
-        return (obs - centre) / scale
+        shift, factor = _normalisation(5, obs.dtype, obs.device)
+        return obs * factor + shift
 
     def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
         """As the defender's, and ``mu`` as ``(mu - 0.5) / 0.5``."""
-        centre, scale = self._scale(obs, 6)
-        return (obs - centre) / scale
+        shift, factor = _normalisation(6, obs.dtype, obs.device)
+        return obs * factor + shift
+
+    def _action_box(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(low, high)`` ``[3]`` of ``(force, mu, v_target)``, as the step clamps them."""
+        p = self.params
+        return (_constant((-p.force_max, 0.0, -p.target_speed), like.dtype, like.device),
+                _constant((p.force_max, p.mu_max, p.target_speed), like.dtype, like.device))
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""

@@ -92,6 +92,38 @@ def test_sequence_matches_the_rollout():
                                   profile.sequence(30, 0.05, -0.5, 0.5))
 
 
+class TwoOutputsPerRow(TwoOutputs):
+    """The same box as :class:`TwoOutputs`, given per row: the general (state-dependent) path."""
+
+    def action_bounds(self, state, player):
+        low, high = super().action_bounds(state, player)
+        return low.expand(state.shape[0], -1), high.expand(state.shape[0], -1)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: {"w": profiles.bang_bang(0.5), "g": profiles.schedule([(0.5, "high"), (0.5, 0.3)])},
+    lambda: {"w": profiles.sine(0.7, 1.3, offset="mid", phase=0.4), "g": profiles.constant("mid")},
+    lambda: {"w": profiles.smooth_random(), "g": profiles.full_low()},
+    lambda: {"w": profiles.constant(0.1), "g": profiles.constant(9.0)},
+])
+def test_a_fixed_box_gives_the_actions_of_the_per_row_box_bit_for_bit(make):
+    fixed, per_row = TwoOutputs(dt=0.1), TwoOutputsPerRow(dt=0.1)
+    a = _actions(fixed, profiles.Scripted(fixed, "attacker", make()), steps=30, batch=4, seed=3)
+    b = _actions(per_row, profiles.Scripted(per_row, "attacker", make()), steps=30, batch=4, seed=3)
+    assert torch.equal(a, b)
+
+
+def test_a_scripted_action_of_numbers_and_bounds_is_built_once_per_rollout():
+    system = TwoOutputs(dt=0.25)
+    env = profiles.Scripted(system, "attacker", {"w": profiles.bang_bang(0.5), "g": profiles.constant(0.5)})
+    s = torch.zeros(3, 2, dtype=F64)
+    memory = env.reset(s)
+    first, second, third = (env.act(s, s, i, memory)[0] for i in (0, 2, 4))
+    assert first.data_ptr() == third.data_ptr() != second.data_ptr()  # high, low, high again
+    assert first.tolist() == [[0.5, 0.5]] * 3 and second.tolist() == [[-0.5, 0.5]] * 3
+    assert len(memory.actions) == 2
+
+
 def test_bad_profiles_are_reported():
     system = TwoOutputs()
     with pytest.raises(ValueError, match=r"missing \['g'\]"):

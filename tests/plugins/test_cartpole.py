@@ -235,6 +235,31 @@ def test_a_fallen_pole_stays_fallen_and_violates(system: CartPole) -> None:
     assert angle.formula.robustness(signals, dt=system.dt)[0, -1] < 0
 
 
+def test_a_row_at_an_end_or_fallen_leaves_the_others_alone(system: CartPole) -> None:
+    # The end-stop and fallen-pole updates run only when some row needs them: each row of a
+    # mixed batch steps as it does alone.
+    rows = [_state(x=29.99, v=2.0, target=29.99), _state(theta=1.45, omega=3.0),
+            _state(v=0.3, theta=0.05, omega=-0.2, target=0.4)]
+    u_a, u_e = torch.tensor([[10.0], [-30.0], [5.0]], dtype=F64), torch.tensor([[0.2, 1.0]] * 3, dtype=F64)
+    together = system.step(torch.cat(rows), u_a, u_e, 0.0)
+    for i, row in enumerate(rows):
+        assert torch.equal(together[i], system.step(row, u_a[i:i + 1], u_e[i:i + 1], 0.0)[0])
+    assert together[0, 0] == 30.0 and together[1, 2] == 1.5 and abs(together[2, 2]) < 0.1
+
+
+def test_observations_and_their_scales(system: CartPole) -> None:
+    s = torch.tensor([[1.5, -0.4, 0.12, 0.8, -0.25, 0.9, 0.3, 12.0]], dtype=F64)
+    dist, v, theta, omega, v_target, mu = 1.75, -0.4, 0.12, 0.8, 0.9, 0.3
+    assert system.observe_defender(s)[0].tolist() == [dist, v, theta, omega, v_target]
+    assert system.observe_attacker(s)[0].tolist() == [dist, v, theta, omega, v_target, mu]
+    assert system.observe_defender(s[None]).shape == (1, 1, 5)  # any leading dimensions
+    expected = [dist / 2.0, v / 2.0, theta / 0.2, omega / 2.0, v_target / 1.0, (mu - 0.5) / 0.5]
+    assert system.normalise_attacker_obs(system.observe_attacker(s))[0].tolist() == pytest.approx(
+        expected, rel=1e-12)
+    assert system.normalise_defender_obs(system.observe_defender(s))[0].tolist() == pytest.approx(
+        expected[:5], rel=1e-12)
+
+
 def test_the_target_integrates_its_own_velocity(system: CartPole) -> None:
     initial = system.sample_initial(20, torch.Generator().manual_seed(1), "test", F64)
     run = rollout(system, _Force(30.0), _Constant(0.3, -0.7), initial, 40)

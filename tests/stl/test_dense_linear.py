@@ -4,6 +4,7 @@ backend against a fine-grid reference, itself on refined traces, and stlrom's LI
 from __future__ import annotations
 
 import math
+import os
 from fractions import Fraction
 
 import numpy as np
@@ -277,6 +278,13 @@ def _stlrom_safe(phi: S.Formula) -> bool:
     return True
 
 
+# The random comparisons with stlrom run the same examples every time (CI) unless STL_FUZZ=deep:
+# they keep finding stlrom's own bugs (each one a test below and a line of docs/peers.md), which
+# must not turn a run red at random.
+PEER_SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow],
+                     derandomize=os.environ.get("STL_FUZZ", "") != "deep")
+
+
 # At least one window, so that the interpolation matters.
 _windowed = st.builds(lambda op, f, iv: op(f, iv), st.sampled_from([S.Always, S.Eventually]),
                       _future, intervals(allow_unbounded=False)).filter(_stlrom_safe)
@@ -293,7 +301,7 @@ def _rough_traces(draw, min_len: int = 10, max_len: int = 40):
 
 
 @needs_stlrom
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, **PEER_SETTINGS)
 @given(_windowed, _rough_traces())
 def test_stlrom_linear_matches_where_windows_are_inside(phi, trace):
     """stlrom's piecewise-linear robustness equals ours at the samples whose every window lies
@@ -343,7 +351,7 @@ _boolean = st.recursive(
 
 
 @needs_stlrom
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, **PEER_SETTINGS)
 @given(_boolean, _boolean, st.sampled_from([0.0, 0.5, 1.5, 3.0]), _rough_traces())
 def test_stlrom_linear_until_matches(left, right, width, trace):
     """Dense until on piecewise-linear operands (their running inf meets the right operand
@@ -389,6 +397,22 @@ def test_stlrom_until_of_a_constant_operand():
     peer = P.stlrom_robustness(phi, {"x": x}, time, interpol="LINEAR")
     assert peer[14] < -40, peer.tolist()
     assert (ours[:14] == pytest.approx(peer[:14], abs=1e-9))
+
+
+@needs_stlrom
+def test_stlrom_until_of_an_and_of_crossing_lines():
+    """``l U[0,0] r`` at a sample is ``min(l(t), r(t))``; with ``l`` an or of two lines and
+    ``r`` an and of two lines, stlrom returns one of ``r``'s lines at t = 19.518 instead of
+    their min (found by the random test; each operand alone, and ``r`` rescaled, agree)."""
+    phi = parse("(0 < x | y >= x) U[0,0] (-1 < -y & 2 * (0 - x) >= 2 * 0.5)")
+    signals = {"x": [-1.45, -0.46, -0.15, 0.03, 0.9, -0.37], "y": [-0.8, -3.29, 1.98, -1.59, 0.03, 4.54]}
+    time = np.array([19.018, 19.252, 19.518, 20.258, 21.004, 21.698])
+    ours = linear.robustness(phi, signals, time)
+    # l = max(-0.15, 1.98 + 0.15) = 2.13, r = min(1 - 1.98, 2 * 0.15 - 1) = -0.98
+    assert ours[2] == pytest.approx(-0.98)
+    assert P.stlrom_robustness(phi, signals, time, interpol="LINEAR")[2] == pytest.approx(-0.7)
+    assert P.stlrom_robustness(parse("(0 < x | y >= x) U[0,0] (y < 1 & x <= -0.5)"), signals, time,
+                               interpol="LINEAR")[2] == pytest.approx(-0.98)
 
 
 @needs_stlrom
