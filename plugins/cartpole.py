@@ -361,7 +361,8 @@ class CartPole(System):
         force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), low, high).unbind(-1)
         x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
         # The two events below are rare in a rollout, and the step's cost is its op count: their
-        # updates run only when some row needs them (one check each).
+        # updates run only when some row needs them (one check each; on a GPU a check waits for
+        # the step's kernels, which on these batches are done before Python issues the next).
         at_end = x_n.abs() >= p.x_max
         if bool(at_end.any()):
             # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
