@@ -289,23 +289,28 @@ class Scripted(Environment):
             low, high = (b.expand(batch, -1) for b in self.system.action_bounds(state, self.player))
             values = [profile.value(t, low[:, i], high[:, i], mem)
                       for i, (profile, mem) in enumerate(zip(self.profiles, memory.profiles))]
-            columns = [v if isinstance(v, torch.Tensor) else state.new_full((batch,), v) for v in values]
-            return clip_into(torch.stack(columns, dim=-1), low, high), memory
+            return _stacked(values, batch, state, low, high), memory
         values = [profile.value(t, lo, hi, mem)
                   for profile, lo, hi, mem in zip(self.profiles, *memory.box, memory.profiles)]
         low, high = memory.bounds
         key = tuple(memory.marks.get(id(v), None) if isinstance(v, torch.Tensor) else float(v)
                     for v in values)
         if None in key:  # a value computed this step (a sine, a random curve): built anew
-            columns = [v.expand(batch) if isinstance(v, torch.Tensor) else state.new_full((batch,), v)
-                       for v in values]
-            return clip_into(torch.stack(columns, dim=-1), low, high), memory
+            return _stacked(values, batch, state, low, high), memory
         action = memory.actions.get(key)
         if action is None:
             action = clip_into(torch.stack([v if isinstance(v, torch.Tensor) else state.new_tensor(v)
                                             for v in values]), low, high)
             memory.actions[key] = action
         return action.expand(batch, -1), memory
+
+
+def _stacked(values: list[Any], batch: int, like: torch.Tensor, low: torch.Tensor,
+             high: torch.Tensor) -> torch.Tensor:
+    """``[batch, dim]``: the components (numbers, 0-dim or ``[batch]`` tensors), clipped."""
+    columns = [v.expand(batch) if isinstance(v, torch.Tensor) else like.new_full((batch,), v)
+               for v in values]
+    return clip_into(torch.stack(columns, dim=-1), low, high)
 
 
 @dataclass
