@@ -243,16 +243,19 @@ _OBSERVATION_ROWS = (
 _OBSERVATION_SCALES = ((0.0, DIST_REQ), (0.0, 2.0), (0.0, THETA_REQ), (0.0, 2.0), (0.0, 1.0), (0.5, 0.5))
 
 
+@functools.lru_cache(maxsize=64)
 def _observation_matrix(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """``[8, n]``: ``state @ M`` is the first ``n`` observation columns."""
-    return _constant(tuple(zip(*_OBSERVATION_ROWS[:n])), dtype, device)
+    # Cached with its arguments: the tuples are not rebuilt at every step.
+    return torch.tensor(tuple(zip(*_OBSERVATION_ROWS[:n])), dtype=dtype, device=device)
 
 
+@functools.lru_cache(maxsize=64)
 def _normalisation(n: int, dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
     """``(shift, factor)`` ``[n]`` with ``(obs - centre) / scale == shift + factor * obs``."""
     scales = _OBSERVATION_SCALES[:n]
-    return (_constant(tuple(-c / s for c, s in scales), dtype, device),
-            _constant(tuple(1.0 / s for _, s in scales), dtype, device))
+    return (torch.tensor(tuple(-c / s for c, s in scales), dtype=dtype, device=device),
+            torch.tensor(tuple(1.0 / s for _, s in scales), dtype=dtype, device=device))
 
 
 # --- the system --------------------------------------------------------------------------------
