@@ -101,10 +101,10 @@ def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:
 def _squash(system: System, player: str, raw: torch.Tensor, state: torch.Tensor | None) -> torch.Tensor:
     """``raw`` squashed into the player's box in ``state`` (the declared box without a state)."""
     space = system.action_space(player)
-    if state is None:
-        low, high = space.bounds(raw)
-    else:
-        low, high = system.action_bounds(state, player)
+    declared = space.bounds(raw)
+    low, high = declared if state is None else system.action_bounds(state, player)
+    if low is declared[0] and high is declared[1]:  # the declared box (shared tensors)
+        return space.squash(raw)
     return squash_into(raw, low.to(raw.dtype), high.to(raw.dtype), space.rest_point(raw), space.reach)
 
 

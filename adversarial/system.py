@@ -114,9 +114,9 @@ def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
         >>> [round(x, 1) for x in u[0].tolist()], [round(g, 1) for g in raw.grad[0].tolist()]
         ([0.0, 0.0, 1523.2], [839.9, 2000.0, 839.9])
     """
-    t = torch.tanh(raw) if reach == 1 else (reach * torch.tanh(raw)).clamp(-1.0, 1.0)
+    t = _tanh(raw, reach)
     if rest is None:
-        mid, half = (high + low) / 2, (high - low) / 2
+        mid, half = _centre(low, high)
         return mid + half * t
     rest = torch.minimum(torch.maximum(rest, low), high)
     up, down = high - rest, rest - low
@@ -124,6 +124,14 @@ def squash_into(raw: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
     # Where the side's width is zero, the gradient is the other side's (straight-through).
     slope = torch.where(width > 0, width, torch.where(t >= 0, down, up))
     return rest + width * t.detach() + slope * (t - t.detach())
+
+
+def _tanh(raw: torch.Tensor, reach: float) -> torch.Tensor:
+    return torch.tanh(raw) if reach == 1 else (reach * torch.tanh(raw)).clamp(-1.0, 1.0)
+
+
+def _centre(low: torch.Tensor, high: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    return (high + low) / 2, (high - low) / 2
 
 
 def clip_into(u: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
@@ -138,6 +146,13 @@ def _box(low: tuple[float, ...], high: tuple[float, ...], dtype: torch.dtype, de
     # as much as the arithmetic of a small system. The tensors are shared: never write into them.
     return (torch.tensor(low, dtype=dtype, device=device),
             torch.tensor(high, dtype=dtype, device=device))
+
+
+@functools.lru_cache(maxsize=256)
+def _box_centre(low: tuple[float, ...], high: tuple[float, ...], dtype: torch.dtype,
+                device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    # Cached as the box is: a network squashes into the same box at every step.
+    return _centre(*_box(low, high, dtype, device))
 
 
 @dataclass(frozen=True)
@@ -201,6 +216,9 @@ class ActionSpace:
         of full throttle), so a policy can learn bang-bang actions in a few steps; an identity
         slope in physical units would ask it to grow its weights tenfold first.
         """
+        if self.rest is None:  # squash_into's arithmetic, the centre and half-widths cached
+            mid, half = _box_centre(tuple(self.low), tuple(self.high), raw.dtype, raw.device)
+            return mid + half * _tanh(raw, self.reach)
         return squash_into(raw, *self.bounds(raw), self.rest_point(raw), self.reach)
 
     def clip(self, u: torch.Tensor) -> torch.Tensor:

@@ -43,7 +43,7 @@ import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import torch
@@ -125,22 +125,48 @@ class CartPoleParams:
 # --- dynamics ----------------------------------------------------------------------------------
 
 
-def _cart_accel(p: CartPoleParams, v, s, c, omega, force, mu):
+class _Constants(NamedTuple):
+    """The step's numbers as 0-dim tensors of the state's dtype and device.
+
+    An op with a Python number converts the number to a tensor first, forward and backward (on
+    these batches as costly as the op); the cached tensors hold the same (rounded) values, so
+    the arithmetic is bit for bit the same.
+    """
+
+    m_pole_l: torch.Tensor  # m_pole * length
+    m_pole_g: torch.Tensor  # m_pole * g
+    m_pole: torch.Tensor
+    m_cart: torch.Tensor
+    g: torch.Tensor
+    length: torch.Tensor
+    dt: torch.Tensor
+    x_max: torch.Tensor
+    theta_max: torch.Tensor
+
+
+@functools.lru_cache(maxsize=64)
+def _constants(p: CartPoleParams, dt: float, dtype: torch.dtype, device: torch.device) -> _Constants:
+    values = (p.m_pole * p.length, p.m_pole * p.g, p.m_pole, p.m_cart, p.g, p.length, dt,
+              p.x_max, p.theta_max)
+    return _Constants(*(torch.tensor(v, dtype=dtype, device=device) for v in values))
+
+
+def _cart_accel(k: _Constants, v, s, c, omega, force, mu):
     """x'' of the paper's equations (Sec. 4.1) from ``s = sin(theta)``, ``c = cos(theta)``."""
-    inner = (p.m_pole * p.length) * omega * omega - (p.m_pole * p.g) * c
-    return (force - mu * v + s * inner) / (p.m_cart + p.m_pole * s * s)
+    inner = k.m_pole_l * omega * omega - k.m_pole_g * c
+    return (force - mu * v + s * inner) / (k.m_cart + k.m_pole * s * s)
 
 
-def _pole_accel(p: CartPoleParams, s, c, acc):
+def _pole_accel(k: _Constants, s, c, acc):
     """theta'' for a given cart acceleration (the pole's equation)."""
-    return (p.g * s - c * acc) / p.length
+    return (k.g * s - c * acc) / k.length
 
 
-def _derivatives(p: CartPoleParams, v, theta, omega, force, mu):
+def _derivatives(k: _Constants, v, theta, omega, force, mu):
     """``(x'', theta'')`` of the paper's equations (Sec. 4.1)."""
     s, c = torch.sin(theta), torch.cos(theta)
-    acc = _cart_accel(p, v, s, c, omega, force, mu)
-    return acc, _pole_accel(p, s, c, acc)
+    acc = _cart_accel(k, v, s, c, omega, force, mu)
+    return acc, _pole_accel(k, s, c, acc)
 
 
 def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
@@ -152,17 +178,18 @@ def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
     impulse, not a hidden change of state. RK4 holds ``force`` and ``mu`` over the step and applies
     the speed limit after it, with the matching impulse ``-cos(theta) dv / l`` on ``omega``.
     """
+    k = _constants(p, dt, v.dtype, v.device)
     if p.integrator == "euler":
         s, c = torch.sin(theta), torch.cos(theta)
-        acc = _cart_accel(p, v, s, c, omega, force, mu)
+        acc = _cart_accel(k, v, s, c, omega, force, mu)
         v_new = leaky_clamp(torch.add(v, acc, alpha=dt), -p.v_max, p.v_max)
-        omega_new = torch.add(omega, _pole_accel(p, s, c, (v_new - v) / dt), alpha=dt)
+        omega_new = torch.add(omega, _pole_accel(k, s, c, (v_new - v) / k.dt), alpha=dt)
         return (torch.add(x, v_new, alpha=dt), v_new, torch.add(theta, omega_new, alpha=dt),
                 omega_new)
 
     def f(state):
         _, vv, th, om = state
-        acc, alpha = _derivatives(p, vv, th, om, force, mu)
+        acc, alpha = _derivatives(k, vv, th, om, force, mu)
         return (vv, acc, om, alpha)
 
     y = (x, v, theta, omega)
@@ -366,7 +393,8 @@ class CartPole(System):
         # The two events below are rare in a rollout, and the step's cost is its op count: their
         # updates run only when some row needs them (one check each; on a GPU a check waits for
         # the step's kernels, which on these batches are done before Python issues the next).
-        at_end = x_n.abs() >= p.x_max
+        k = _constants(p, dt, x_n.dtype, x_n.device)
+        at_end = x_n.abs() >= k.x_max
         if bool(at_end.any()):
             # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
             om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
@@ -374,8 +402,8 @@ class CartPole(System):
             x_n = x_n.clamp(-p.x_max, p.x_max)
         # A pole that reaches theta_max lies on the track: it stays there (the largest force
         # cannot lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
-        was_down = theta.abs() >= p.theta_max
-        fallen = was_down | (th_n.abs() >= p.theta_max)
+        was_down = theta.abs() >= k.theta_max
+        fallen = was_down | (th_n.abs() >= k.theta_max)
         if bool(fallen.any()):
             side = torch.sign(torch.where(was_down, theta, th_n))
             th_n = torch.where(fallen, side * p.theta_max, th_n)

@@ -121,15 +121,29 @@ def _uniform_window(T: int, dt: float, a: float, b: float, past: bool) -> Window
     return Window.from_bounds(*window_bounds(time, a, b, past))
 
 
-# Window geometry is host-side NumPy: torch.compile runs it eagerly (a graph break) instead of
-# tracing it.
-@torch.compiler.disable
+def _eager_under_compile(fn: Callable) -> Callable:
+    """``fn``, run eagerly (a graph break) where ``torch.compile`` traces a caller.
+
+    Window geometry is host-side NumPy, not to be traced. ``torch.compiler.disable`` at import
+    would load the compiler (``torch._dynamo``: 2 s of every process's start, ``stl check``'s
+    included), so it is applied on the first traced call instead.
+    """
+    @functools.wraps(fn)
+    def call(*args):
+        if torch.compiler.is_compiling():
+            return torch.compiler.disable(fn)(*args)
+        return fn(*args)
+
+    return call
+
+
+@_eager_under_compile
 def uniform_window(T: int, dt: float, a: float, b: float, past: bool) -> Window:
     """The (cached) windows of a uniformly sampled trace of ``T`` samples with period ``dt``."""
     return _uniform_window(T, dt, a, b, past)
 
 
-@torch.compiler.disable
+@_eager_under_compile
 def time_window(time: np.ndarray, a: float, b: float, past: bool) -> Window:
     """The windows of a trace sampled at ``time`` (host-side float64 array)."""
     return Window.from_bounds(*window_bounds(time, a, b, past))
