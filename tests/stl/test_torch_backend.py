@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -404,6 +406,14 @@ def test_time_tensor_and_non_tensor_signals():
     want = expected(phi, {"x": x.numpy(), "y": np.zeros(4)}, time.numpy())
     np.testing.assert_allclose(rho.numpy(), want)
     assert rho.dtype == torch.float32
+
+
+def test_importing_the_backend_leaves_the_compiler_unloaded():
+    # torch._dynamo costs 2 s of a process's start; it loads only when something compiles.
+    code = ("import sys, stl.backends.torch, adversarial.cli; "
+            "print('torch._dynamo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
 
 
 @pytest.mark.slow
