@@ -390,16 +390,20 @@ class CartPole(System):
         low, high = self._action_box(state)
         force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), low, high).unbind(-1)
         x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
-        # The two events below are rare in a rollout, and the step's cost is its op count: their
-        # updates run only when some row needs them (one check each; on a GPU a check waits for
-        # the step's kernels, which on these batches are done before Python issues the next).
+        # The events below (end stops, a fallen pole) are rare in a rollout, and the step's cost
+        # is its op count: their updates run only when some row needs them (one check for the
+        # end stops, one for the pole; on a GPU a check waits for the step's kernels, which on
+        # these batches are done before Python issues the next).
         k = _constants(p, dt, x_n.dtype, x_n.device)
-        at_end = x_n.abs() >= k.x_max
-        if bool(at_end.any()):
+        target_n = torch.add(target, v_target, alpha=dt)
+        cart_abs = x_n.abs()
+        if bool((torch.maximum(cart_abs, target_n.abs()) >= k.x_max).any()):  # the cart's or the target's
+            at_end = cart_abs >= k.x_max
             # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
             om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
             v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
             x_n = x_n.clamp(-p.x_max, p.x_max)
+            target_n = target_n.clamp(-p.x_max, p.x_max)
         # A pole that reaches theta_max lies on the track: it stays there (the largest force
         # cannot lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
         was_down = theta.abs() >= k.theta_max
@@ -408,7 +412,6 @@ class CartPole(System):
             side = torch.sign(torch.where(was_down, theta, th_n))
             th_n = torch.where(fallen, side * p.theta_max, th_n)
             om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
-        target_n = torch.add(target, v_target, alpha=dt).clamp(-p.x_max, p.x_max)
         return torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
 
     def observe_defender(self, state: torch.Tensor) -> torch.Tensor:

@@ -239,12 +239,15 @@ def test_a_row_at_an_end_or_fallen_leaves_the_others_alone(system: CartPole) -> 
     # The end-stop and fallen-pole updates run only when some row needs them: each row of a
     # mixed batch steps as it does alone.
     rows = [_state(x=29.99, v=2.0, target=29.99), _state(theta=1.45, omega=3.0),
-            _state(v=0.3, theta=0.05, omega=-0.2, target=0.4)]
-    u_a, u_e = torch.tensor([[10.0], [-30.0], [5.0]], dtype=F64), torch.tensor([[0.2, 1.0]] * 3, dtype=F64)
+            _state(v=0.3, theta=0.05, omega=-0.2, target=0.4), _state(v=0.5, target=-29.99)]
+    u_a = torch.tensor([[10.0], [-30.0], [5.0], [5.0]], dtype=F64)
+    u_e = torch.tensor([[0.2, 1.0]] * 3 + [[0.2, -1.0]], dtype=F64)
     together = system.step(torch.cat(rows), u_a, u_e, 0.0)
     for i, row in enumerate(rows):
         assert torch.equal(together[i], system.step(row, u_a[i:i + 1], u_e[i:i + 1], 0.0)[0])
     assert together[0, 0] == 30.0 and together[1, 2] == 1.5 and abs(together[2, 2]) < 0.1
+    # Only the target at its end: it stops there, the cart (far from its stops) moves on.
+    assert together[3, 4] == -30.0 and together[3, 1] > 0.5
 
 
 def test_observations_and_their_scales(system: CartPole) -> None:
