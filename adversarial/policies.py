@@ -90,8 +90,14 @@ class PopulationMLP(nn.Module):
         """``x [K, B, in]`` -> ``[K, B, out]``."""
         *hidden, (w_out, b_out) = self.layers()
         for w, b in hidden:
-            x = torch.nn.functional.leaky_relu(torch.baddbmm(b.unsqueeze(1), x, w), _SLOPE)
-        return torch.baddbmm(b_out.unsqueeze(1), x, w_out)
+            x = torch.nn.functional.leaky_relu(torch.baddbmm(self._rows(b), x, w), _SLOPE)
+        return torch.baddbmm(self._rows(b_out), x, w_out)
+
+    def _rows(self, bias: torch.Tensor) -> torch.Tensor:
+        """``bias [K, out]`` broadcastable to ``[K, B, out]``."""
+        # One member's [1, out] broadcasts as it is: an unsqueeze per layer and step, with its
+        # backward, costs as much as a small layer's arithmetic.
+        return bias if self.members == 1 else bias.unsqueeze(1)
 
 
 def _cpu_generator(generator: torch.Generator | None) -> torch.Generator | None:

@@ -409,8 +409,9 @@ class CartPole(System):
         was_down = theta.abs() >= k.theta_max
         fallen = was_down | (th_n.abs() >= k.theta_max)
         if bool(fallen.any()):
-            side = torch.sign(torch.where(was_down, theta, th_n))
-            th_n = torch.where(fallen, side * p.theta_max, th_n)
+            # The lying pole's angle is a constant (sign has no gradient): built outside the graph.
+            side = torch.sign(torch.where(was_down, theta, th_n).detach())
+            th_n = torch.where(fallen, side * k.theta_max, th_n)
             om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
         return torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
 
