@@ -390,10 +390,10 @@ class CartPole(System):
         low, high = self._action_box(state)
         force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), low, high).unbind(-1)
         x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
-        # The events below (end stops, a fallen pole) are rare in a rollout, and the step's cost
-        # is its op count: their updates run only when some row needs them (one check for the
-        # end stops, one for the pole; on a GPU a check waits for the step's kernels, which on
-        # these batches are done before Python issues the next).
+        # The updates below (end stops, a fallen pole) concern few rows, and the step's cost is
+        # its op count: they run only when some row needs them (one check for the end stops, one
+        # for the pole; on a GPU a check waits for the step's kernels, which on these batches are
+        # done before Python issues the next).
         k = _constants(p, dt, x_n.dtype, x_n.device)
         target_n = torch.add(target, v_target, alpha=dt)
         cart_abs = x_n.abs()

@@ -125,8 +125,8 @@ def _eager_under_compile(fn: Callable) -> Callable:
     """``fn``, run eagerly (a graph break) where ``torch.compile`` traces a caller.
 
     Window geometry is host-side NumPy, not to be traced. ``torch.compiler.disable`` at import
-    would load the compiler (``torch._dynamo``: 2 s of every process's start, ``stl check``'s
-    included), so it is applied on the first traced call instead.
+    would load the compiler (``torch._dynamo``: 2 s of the start of every process that imports
+    this backend), so it is applied on the first traced call instead.
     """
     @functools.wraps(fn)
     def call(*args):
