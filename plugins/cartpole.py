@@ -142,12 +142,16 @@ class _Constants(NamedTuple):
     dt: torch.Tensor
     x_max: torch.Tensor
     theta_max: torch.Tensor
+    action_low: torch.Tensor  # [3]: (force, mu, v_target), as the step clamps them
+    action_high: torch.Tensor
 
 
 @functools.lru_cache(maxsize=64)
 def _constants(p: CartPoleParams, dt: float, dtype: torch.dtype, device: torch.device) -> _Constants:
+    # Shared between calls: never written into.
     values = (p.m_pole * p.length, p.m_pole * p.g, p.m_pole, p.m_cart, p.g, p.length, dt,
-              p.x_max, p.theta_max)
+              p.x_max, p.theta_max, (-p.force_max, 0.0, -p.target_speed),
+              (p.force_max, p.mu_max, p.target_speed))
     return _Constants(*(torch.tensor(v, dtype=dtype, device=device) for v in values))
 
 
@@ -169,7 +173,7 @@ def _derivatives(k: _Constants, v, theta, omega, force, mu):
     return acc, _pole_accel(k, s, c, acc)
 
 
-def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
+def _advance(p: CartPoleParams, k: _Constants, dt: float, x, v, theta, omega, force, mu):
     """One step of the mechanical state ``(x, v, theta, omega)`` with the speed limit.
 
     Semi-implicit Euler: ``v' = v + dt a``, ``omega' = omega + dt alpha``, ``x' = x + dt v'``,
@@ -177,8 +181,8 @@ def _advance(p: CartPoleParams, dt: float, x, v, theta, omega, force, mu):
     acceleration the cart really had (``alpha`` from ``a_eff = (v' - v) / dt``), so the clip is an
     impulse, not a hidden change of state. RK4 holds ``force`` and ``mu`` over the step and applies
     the speed limit after it, with the matching impulse ``-cos(theta) dv / l`` on ``omega``.
+    ``k`` is ``_constants(p, dt, ...)`` in the state's dtype and device.
     """
-    k = _constants(p, dt, v.dtype, v.device)
     if p.integrator == "euler":
         s, c = torch.sin(theta), torch.cos(theta)
         acc = _cart_accel(k, v, s, c, omega, force, mu)
@@ -215,7 +219,8 @@ def linearise(params: CartPoleParams, dt: float, mu: float) -> tuple[np.ndarray,
         [0.0025, 0.05, -0.005, -0.1]
     """
     def step(z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        out = _advance(params, dt, z[0], z[1], z[2], z[3], u[0], torch.tensor(mu, dtype=z.dtype))
+        k = _constants(params, dt, z.dtype, z.device)
+        out = _advance(params, k, dt, z[0], z[1], z[2], z[3], u[0], torch.tensor(mu, dtype=z.dtype))
         return torch.stack(out)
 
     z0, u0 = torch.zeros(4, dtype=torch.float64), torch.zeros(1, dtype=torch.float64)
@@ -247,13 +252,6 @@ def dare_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, iterat
                 return np.linalg.solve(R + B.T @ P_next @ B, B.T @ P_next @ A)
             P = P_next
     raise ValueError("dare_gain: the Riccati recursion did not converge")
-
-
-@functools.lru_cache(maxsize=64)
-def _constant(values: tuple, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    # Cached: the step and the observations use the same few constants at every step, and
-    # building a tensor costs as much as an op on it. Shared: never written into.
-    return torch.tensor(values, dtype=dtype, device=device)
 
 
 #: Observation columns as rows of the state ``(x, v, theta, omega, target, v_target, mu, force)``:
@@ -387,14 +385,14 @@ class CartPole(System):
         """
         p, dt = self.params, self.dt
         x, v, theta, omega, target = state[..., :5].unbind(-1)
-        low, high = self._action_box(state)
-        force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), low, high).unbind(-1)
-        x_n, v_n, th_n, om_n = _advance(p, dt, x, v, theta, omega, force, mu)
+        k = _constants(p, dt, state.dtype, state.device)
+        force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), k.action_low,
+                                          k.action_high).unbind(-1)
+        x_n, v_n, th_n, om_n = _advance(p, k, dt, x, v, theta, omega, force, mu)
         # The updates below (end stops, a fallen pole) concern few rows, and the step's cost is
         # its op count: they run only when some row needs them (one check for the end stops, one
         # for the pole; on a GPU a check waits for the step's kernels, which on these batches are
         # done before Python issues the next).
-        k = _constants(p, dt, x_n.dtype, x_n.device)
         target_n = torch.add(target, v_target, alpha=dt)
         cart_abs = x_n.abs()
         if bool((torch.maximum(cart_abs, target_n.abs()) >= k.x_max).any()):  # the cart's or the target's
@@ -433,12 +431,6 @@ class CartPole(System):
         """As the defender's, and ``mu`` as ``(mu - 0.5) / 0.5``."""
         shift, factor = _normalisation(6, obs.dtype, obs.device)
         return obs * factor + shift
-
-    def _action_box(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(low, high)`` ``[3]`` of ``(force, mu, v_target)``, as the step clamps them."""
-        p = self.params
-        return (_constant((-p.force_max, 0.0, -p.target_speed), like.dtype, like.device),
-                _constant((p.force_max, p.mu_max, p.target_speed), like.dtype, like.device))
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""
