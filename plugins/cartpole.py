@@ -133,44 +133,68 @@ class _Constants(NamedTuple):
     the arithmetic is bit for bit the same.
     """
 
-    m_pole_l: torch.Tensor  # m_pole * length
-    m_pole_g: torch.Tensor  # m_pole * g
-    m_pole: torch.Tensor
+    neg_m_pole_g: torch.Tensor  # -m_pole * g
     m_cart: torch.Tensor
     g: torch.Tensor
     length: torch.Tensor
     dt: torch.Tensor
     x_max: torch.Tensor
     theta_max: torch.Tensor
-    action_low: torch.Tensor  # [3]: (force, mu, v_target), as the step clamps them
-    action_high: torch.Tensor
+    force_low: torch.Tensor  # [1]: the defender's box, as the step clamps it
+    force_high: torch.Tensor
+    attack_low: torch.Tensor  # [2]: (mu, v_target)
+    attack_high: torch.Tensor
 
 
 @functools.lru_cache(maxsize=64)
 def _constants(p: CartPoleParams, dt: float, dtype: torch.dtype, device: torch.device) -> _Constants:
     # Shared between calls: never written into.
-    values = (p.m_pole * p.length, p.m_pole * p.g, p.m_pole, p.m_cart, p.g, p.length, dt,
-              p.x_max, p.theta_max, (-p.force_max, 0.0, -p.target_speed),
-              (p.force_max, p.mu_max, p.target_speed))
+    values = (-p.m_pole * p.g, p.m_cart, p.g, p.length, dt,
+              p.x_max, p.theta_max, (-p.force_max,), (p.force_max,), (0.0, -p.target_speed),
+              (p.mu_max, p.target_speed))
     return _Constants(*(torch.tensor(v, dtype=dtype, device=device) for v in values))
 
 
-def _cart_accel(k: _Constants, v, s, c, omega, force, mu):
-    """x'' of the paper's equations (Sec. 4.1) from ``s = sin(theta)``, ``c = cos(theta)``."""
-    inner = k.m_pole_l * omega * omega - k.m_pole_g * c
-    return (force - mu * v + s * inner) / (k.m_cart + k.m_pole * s * s)
+def _clamp(x: torch.Tensor, low: float | torch.Tensor, high: float | torch.Tensor) -> torch.Tensor:
+    """``clamp(x, low, high)``; the gradient straight through (:func:`leaky_clamp`) where autograd
+    records ``x``. (The same value up to rounding: ``leaky_clamp`` adds the clamp's change.)"""
+    if x.requires_grad and torch.is_grad_enabled():
+        return leaky_clamp(x, low, high)
+    return x.clamp(low, high)
+
+
+def _cart_accel_parts(p: CartPoleParams, k: _Constants, v, s, c, omega, force, mu):
+    """``(x'', inner, den)``: x'' of the paper's equations (Sec. 4.1) from ``s = sin(theta)``,
+    ``c = cos(theta)``, as ``(force - mu v + s inner) / den`` (the adjoint needs the parts)."""
+    # inner = m_p l omega^2 - m_p g c, den = m_c + m_p s^2: fused multiply-adds (one op each
+    # instead of three: the step's cost is its op count).
+    inner = torch.addcmul(k.neg_m_pole_g * c, omega, omega, value=p.m_pole * p.length)
+    den = torch.addcmul(k.m_cart, s, s, value=p.m_pole)
+    return torch.addcmul(torch.addcmul(force, mu, v, value=-1), s, inner) / den, inner, den
 
 
 def _pole_accel(k: _Constants, s, c, acc):
     """theta'' for a given cart acceleration (the pole's equation)."""
-    return (k.g * s - c * acc) / k.length
+    return torch.addcmul(k.g * s, c, acc, value=-1) / k.length
 
 
-def _derivatives(k: _Constants, v, theta, omega, force, mu):
+def _derivatives(p: CartPoleParams, k: _Constants, v, theta, omega, force, mu):
     """``(x'', theta'')`` of the paper's equations (Sec. 4.1)."""
     s, c = torch.sin(theta), torch.cos(theta)
-    acc = _cart_accel(k, v, s, c, omega, force, mu)
+    acc = _cart_accel_parts(p, k, v, s, c, omega, force, mu)[0]
     return acc, _pole_accel(k, s, c, acc)
+
+
+def _euler(p: CartPoleParams, k: _Constants, dt: float, x, v, theta, omega, force, mu):
+    """The semi-implicit Euler step of :func:`_advance`: ``((x', v', theta', omega'), parts)``,
+    ``parts = (sin, cos, inner, den, x'', a_eff)`` for the adjoint (:class:`_EulerStep`)."""
+    s, c = torch.sin(theta), torch.cos(theta)
+    acc, inner, den = _cart_accel_parts(p, k, v, s, c, omega, force, mu)
+    v_new = _clamp(torch.add(v, acc, alpha=dt), -p.v_max, p.v_max)
+    a_eff = (v_new - v) / k.dt
+    omega_new = torch.add(omega, _pole_accel(k, s, c, a_eff), alpha=dt)
+    return ((torch.add(x, v_new, alpha=dt), v_new, torch.add(theta, omega_new, alpha=dt), omega_new),
+            (s, c, inner, den, acc, a_eff))
 
 
 def _advance(p: CartPoleParams, k: _Constants, dt: float, x, v, theta, omega, force, mu):
@@ -184,16 +208,11 @@ def _advance(p: CartPoleParams, k: _Constants, dt: float, x, v, theta, omega, fo
     ``k`` is ``_constants(p, dt, ...)`` in the state's dtype and device.
     """
     if p.integrator == "euler":
-        s, c = torch.sin(theta), torch.cos(theta)
-        acc = _cart_accel(k, v, s, c, omega, force, mu)
-        v_new = leaky_clamp(torch.add(v, acc, alpha=dt), -p.v_max, p.v_max)
-        omega_new = torch.add(omega, _pole_accel(k, s, c, (v_new - v) / k.dt), alpha=dt)
-        return (torch.add(x, v_new, alpha=dt), v_new, torch.add(theta, omega_new, alpha=dt),
-                omega_new)
+        return _euler(p, k, dt, x, v, theta, omega, force, mu)[0]
 
     def f(state):
         _, vv, th, om = state
-        acc, alpha = _derivatives(k, vv, th, om, force, mu)
+        acc, alpha = _derivatives(p, k, vv, th, om, force, mu)
         return (vv, acc, om, alpha)
 
     y = (x, v, theta, omega)
@@ -203,8 +222,126 @@ def _advance(p: CartPoleParams, k: _Constants, dt: float, x, v, theta, omega, fo
     k4 = f(tuple(a + dt * b for a, b in zip(y, k3)))
     x_n, v_n, th_n, om_n = (a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
                             for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
-    v_clip = leaky_clamp(v_n, -p.v_max, p.v_max)
+    v_clip = _clamp(v_n, -p.v_max, p.v_max)
     return x_n, v_clip, th_n, om_n - torch.cos(th_n) * (v_clip - v_n) / p.length
+
+
+class _StepParts(NamedTuple):
+    """What :class:`_EulerStep`'s adjoint needs of a step's forward pass (:func:`_step`)."""
+
+    force: torch.Tensor  # the clamped actions
+    mu: torch.Tensor
+    v: torch.Tensor  # the state's
+    omega: torch.Tensor
+    mechanics: tuple[torch.Tensor, ...] | None  # _euler's parts (None for RK4)
+    # (at_end, |x'|, |target'|, theta', v') of the end stops, before their update (None: no row there)
+    end: tuple[torch.Tensor, ...] | None
+    fallen: torch.Tensor | None  # rows whose pole lies on the track (None: none)
+
+
+def _step(p: CartPoleParams, k: _Constants, dt: float, state: torch.Tensor, u_a: torch.Tensor,
+          u_e: torch.Tensor) -> tuple[torch.Tensor, _StepParts]:
+    """:meth:`CartPole.step` in plain torch ops (differentiable by autograd) and its parts."""
+    x, v, theta, omega, target = state[..., :5].unbind(-1)
+    force = _clamp(u_a, k.force_low, k.force_high)[..., 0]
+    mu, v_target = _clamp(u_e, k.attack_low, k.attack_high).unbind(-1)
+    if p.integrator == "euler":
+        (x_n, v_n, th_n, om_n), mechanics = _euler(p, k, dt, x, v, theta, omega, force, mu)
+    else:
+        (x_n, v_n, th_n, om_n), mechanics = _advance(p, k, dt, x, v, theta, omega, force, mu), None
+    # The updates below (end stops, a fallen pole) concern few rows, and the step's cost is its
+    # op count: they run only when some row needs them (one check for the end stops, one for the
+    # pole; on a GPU a check waits for the step's kernels, which on these batches are done
+    # before Python issues the next).
+    target_n = torch.add(target, v_target, alpha=dt)
+    cart_abs, end = x_n.abs(), None
+    target_abs = target_n.abs()
+    if bool((torch.maximum(cart_abs, target_abs) >= k.x_max).any()):  # the cart's or the target's
+        at_end = cart_abs >= k.x_max
+        end = (at_end, cart_abs, target_abs, th_n, v_n)
+        # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
+        om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
+        v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
+        x_n = x_n.clamp(-p.x_max, p.x_max)
+        target_n = target_n.clamp(-p.x_max, p.x_max)
+    # A pole that reaches theta_max lies on the track: it stays there (the largest force cannot
+    # lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
+    fallen = torch.maximum(theta.abs(), th_n.abs()) >= k.theta_max  # was or is down
+    if bool(fallen.any()):
+        # The lying pole's angle is a constant (sign has no gradient): built outside the graph.
+        was_down = theta.abs() >= k.theta_max
+        side = torch.sign(torch.where(was_down, theta, th_n).detach())
+        th_n = torch.where(fallen, side * k.theta_max, th_n)
+        om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
+    else:
+        fallen = None
+    out = torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
+    return out, _StepParts(force, mu, v, omega, mechanics, end, fallen)
+
+
+class _EulerStep(torch.autograd.Function):
+    """The Euler step (:func:`_step`) as one autograd node, with its adjoint written out.
+
+    Why: autograd records some forty nodes per step, each with a fixed cost far above its
+    arithmetic on a training batch (a few hundred rows); the forward here is :func:`_step`
+    itself (the same values, bit for bit) and the backward a couple of dozen plain ops. The
+    gradient is tested against autograd through :func:`_step` (``tests/plugins``). First
+    derivatives only (nothing here takes second ones).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, state: torch.Tensor, u_a: torch.Tensor, u_e: torch.Tensor,
+                p: CartPoleParams, k: _Constants, dt: float) -> torch.Tensor:
+        out, parts = _step(p, k, dt, state, u_a, u_e)
+        ctx.parts, ctx.p, ctx.k, ctx.dt = parts, p, k, dt
+        ctx.shapes = tuple((t.shape, t.dtype) for t in (state, u_a, u_e))
+        return out
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
+        p, k, dt, parts = ctx.p, ctx.k, ctx.dt, ctx.parts
+        s, c, inner, den, acc, a_eff = parts.mechanics
+        gx, gv, gth, gom, gtg, gvt, gmu, gF = grad.unbind(-1)
+        if parts.fallen is not None:  # a lying pole's angle and rate are constants
+            gth, gom = gth.masked_fill(parts.fallen, 0.0), gom.masked_fill(parts.fallen, 0.0)
+        if parts.end is not None:
+            at_end, cart_abs, target_abs, th_n, v_n = parts.end
+            gx = gx.masked_fill(cart_abs > k.x_max, 0.0)  # the clamps
+            gtg = gtg.masked_fill(target_abs > k.x_max, 0.0)
+            kick = gom.masked_fill(~at_end, 0.0) / p.length  # omega' += cos(theta') v' / l there
+            gth = torch.addcmul(gth, kick, torch.sin(th_n) * v_n, value=-1)
+            gv = torch.addcmul(gv.masked_fill(at_end, 0.0), kick, torch.cos(th_n))
+        # theta' = theta + dt omega', x' = x + dt v'
+        g_omega_n, g_v_n = torch.add(gom, gth, alpha=dt), torch.add(gv, gx, alpha=dt)
+        # omega' = omega + dt (g s - c a_eff) / l with a_eff = (v' - v) / dt, v' = v + dt x''
+        # (the speed limit's clamp passes the gradient through); x'' = num / den
+        g_num = torch.addcmul(g_v_n, g_omega_n, c, value=-1 / p.length) * k.dt / den
+        g_v = torch.addcmul(g_v_n, g_num, parts.mu, value=-1)
+        g_force = g_num + gF
+        g_mu = torch.addcmul(gmu, g_num, parts.v, value=-1)
+        g_v_target = torch.add(gvt, gtg, alpha=dt)  # target' = target + dt v_target
+        # num = force - mu v + s inner, den = m_c + m_p s^2, inner = m_p l omega^2 - m_p g c
+        g_inner = g_num * s
+        g_omega = torch.addcmul(g_omega_n, g_inner, parts.omega, value=2 * p.m_pole * p.length)
+        g_s = torch.add(g_num * torch.addcmul(inner, s, acc, value=-2 * p.m_pole), g_omega_n,
+                        alpha=dt * p.g / p.length)
+        g_c = torch.addcmul(g_inner * (-p.m_pole * p.g), g_omega_n, a_eff, value=-dt / p.length)
+        g_theta = torch.addcmul(torch.addcmul(gth, g_s, c), g_c, s, value=-1)
+        zero = torch.zeros_like(gx)
+        grads = (torch.stack((gx, g_v, g_theta, g_omega, gtg, zero, zero, zero), dim=-1),
+                 g_force.unsqueeze(-1), torch.stack((g_mu, g_v_target), dim=-1))
+        return (*(_as_input(g, shape, dtype, needed) for g, (shape, dtype), needed
+                  in zip(grads, ctx.shapes, ctx.needs_input_grad)), None, None, None)
+
+
+def _as_input(grad: torch.Tensor, shape: torch.Size, dtype: torch.dtype, needed: bool) -> torch.Tensor | None:
+    """An input's gradient in its shape (summed over broadcast dimensions) and dtype."""
+    if not needed:
+        return None
+    if grad.shape != shape:
+        grad = grad.sum_to_size(shape)
+    return grad if grad.dtype == dtype else grad.to(dtype)
 
 
 def linearise(params: CartPoleParams, dt: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
@@ -384,34 +521,10 @@ class CartPole(System):
             [-0.000243, -0.004868, 0.105381, 0.107623, 0.05, 1.0, 0.0, 0.0]
         """
         p, dt = self.params, self.dt
-        x, v, theta, omega, target = state[..., :5].unbind(-1)
         k = _constants(p, dt, state.dtype, state.device)
-        force, mu, v_target = leaky_clamp(torch.cat((u_a, u_e), dim=-1), k.action_low,
-                                          k.action_high).unbind(-1)
-        x_n, v_n, th_n, om_n = _advance(p, k, dt, x, v, theta, omega, force, mu)
-        # The updates below (end stops, a fallen pole) concern few rows, and the step's cost is
-        # its op count: they run only when some row needs them (one check for the end stops, one
-        # for the pole; on a GPU a check waits for the step's kernels, which on these batches are
-        # done before Python issues the next).
-        target_n = torch.add(target, v_target, alpha=dt)
-        cart_abs = x_n.abs()
-        if bool((torch.maximum(cart_abs, target_n.abs()) >= k.x_max).any()):  # the cart's or the target's
-            at_end = cart_abs >= k.x_max
-            # End stops: the cart stops inelastically, the pole takes the impulse -cos(theta) dv / l.
-            om_n = torch.where(at_end, om_n + torch.cos(th_n) * v_n / p.length, om_n)
-            v_n = torch.where(at_end, torch.zeros_like(v_n), v_n)
-            x_n = x_n.clamp(-p.x_max, p.x_max)
-            target_n = target_n.clamp(-p.x_max, p.x_max)
-        # A pole that reaches theta_max lies on the track: it stays there (the largest force
-        # cannot lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
-        was_down = theta.abs() >= k.theta_max
-        fallen = was_down | (th_n.abs() >= k.theta_max)
-        if bool(fallen.any()):
-            # The lying pole's angle is a constant (sign has no gradient): built outside the graph.
-            side = torch.sign(torch.where(was_down, theta, th_n).detach())
-            th_n = torch.where(fallen, side * k.theta_max, th_n)
-            om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
-        return torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
+        if p.integrator == "euler":
+            return _EulerStep.apply(state, u_a, u_e, p, k, dt)
+        return _step(p, k, dt, state, u_a, u_e)[0]
 
     def observe_defender(self, state: torch.Tensor) -> torch.Tensor:
         """``(x - target, v, theta, omega, v_target)`` ``[B, 5]`` (translation invariant)."""
@@ -425,12 +538,12 @@ class CartPole(System):
         """Fixed scales (independent of the parameters): distance by 2 m, cart speed by 2 m/s,
         angle by 0.2 rad, omega by 2 rad/s, target speed by 1 m/s."""
         shift, factor = _normalisation(5, obs.dtype, obs.device)
-        return obs * factor + shift
+        return torch.addcmul(shift, obs, factor)
 
     def normalise_attacker_obs(self, obs: torch.Tensor) -> torch.Tensor:
         """As the defender's, and ``mu`` as ``(mu - 0.5) / 0.5``."""
         shift, factor = _normalisation(6, obs.dtype, obs.device)
-        return obs * factor + shift
+        return torch.addcmul(shift, obs, factor)
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""
@@ -829,9 +942,11 @@ class Runaway(Environment):
         self.system = system
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        heading = torch.sign(state[:, 1] + self.system.params.length * state[:, 3])
-        return torch.where(heading == 0, -torch.ones_like(heading), -heading)
+        """The action ``[B, 2]`` held over the rollout (the memory)."""
+        p = self.system.params
+        heading = torch.sign(state[:, 1] + p.length * state[:, 3])
+        direction = torch.where(heading == 0, -torch.ones_like(heading), -heading)
+        return torch.stack((torch.full_like(direction, p.mu_max), p.target_speed * direction), dim=-1)
 
     def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: torch.Tensor):
-        p = self.system.params
-        return torch.stack((torch.full_like(memory, p.mu_max), p.target_speed * memory), dim=-1), memory
+        return memory, memory

@@ -284,6 +284,66 @@ def test_gradients_reach_both_players_actions(system: CartPole) -> None:
     assert (u_a.grad.abs() > 0).all() and (u_e.grad.abs() > 0).all()
 
 
+def _mixed_rows(n: int, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """States and actions that visit every branch of the step: end stops (the cart's, the
+    target's), the speed limit, falling and fallen poles, actions outside their boxes."""
+    g = torch.Generator().manual_seed(7)
+    s = torch.zeros(n, 8, dtype=dtype)
+    for i, scale in enumerate((10.0, 4.0, 0.6, 3.0)):
+        s[:, i] = torch.randn(n, generator=g, dtype=dtype) * scale
+    s[:, 4] = s[:, 0] + torch.randn(n, generator=g, dtype=dtype)
+    s[:6, 0] = torch.tensor([29.99, -29.99, 29.9, 30.0, -30.0, 5.0], dtype=dtype)
+    s[:6, 1] = torch.tensor([9.9, -9.9, 5.0, 1.0, -1.0, 9.99], dtype=dtype)
+    s[6:10, 2] = torch.tensor([1.49, -1.5, 1.6, 1.45], dtype=dtype)
+    s[10:12, 4] = torch.tensor([29.99, -29.98], dtype=dtype)
+    u_a = torch.randn(n, 1, generator=g, dtype=dtype) * 20  # beyond +-30 N in a few rows
+    u_e = torch.stack((torch.rand(n, generator=g, dtype=dtype), torch.randn(n, generator=g, dtype=dtype)), -1)
+    return s, u_a, u_e
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_the_steps_gradient_is_autograds_through_the_same_step(integrator: str) -> None:
+    # The Euler step is one autograd node with a hand-written adjoint (plugins/cartpole.py,
+    # _EulerStep); its gradient must be autograd's through the plain-op step, on every branch.
+    from stl_adversarial_plugins.cartpole import _constants, _step
+
+    system = CartPole(CartPoleParams(integrator=integrator))
+    k = _constants(system.params, system.dt, F64, torch.device("cpu"))
+    inputs = [t.requires_grad_() for t in _mixed_rows(64, F64)]
+    weights = torch.randn(64, 8, generator=torch.Generator().manual_seed(8), dtype=F64)
+    fused = system.step(*inputs, 0.0)
+    plain = _step(system.params, k, system.dt, *inputs)[0]
+    assert torch.equal(fused, plain)
+    for a, b in zip(torch.autograd.grad((fused * weights).sum(), inputs),
+                    torch.autograd.grad((plain * weights).sum(), inputs)):
+        assert torch.allclose(a, b, rtol=1e-12, atol=1e-12)
+    with torch.no_grad():  # without autograd the clamps are plain: the same values up to rounding
+        assert torch.allclose(system.step(*inputs, 0.0), plain, rtol=1e-14, atol=1e-13)
+
+
+def test_the_euler_adjoint_passes_gradcheck_and_a_long_chain(system: CartPole) -> None:
+    # Away from every kink (clamps, end stops, a lying pole), where finite differences hold.
+    s = system.sample_initial(4, torch.Generator().manual_seed(9), "train", F64)
+    smooth = [s, torch.tensor([[12.0], [-3.0], [25.0], [0.5]], dtype=F64),
+              torch.tensor([[0.2, 0.5], [0.9, -0.9], [0.05, 0.1], [0.5, 0.0]], dtype=F64)]
+    smooth = [t.requires_grad_() for t in smooth]
+    assert torch.autograd.gradcheck(lambda *x: system.step(*x, 0.0), smooth)
+    # Through 30 steps of a float32 batch: the same gradient as autograd, to float32 accuracy.
+    from stl_adversarial_plugins.cartpole import _constants, _step
+
+    k = _constants(system.params, system.dt, torch.float32, torch.device("cpu"))
+    start, u_a, u_e = (t.float().requires_grad_() for t in _mixed_rows(64, F64))
+    grads = []
+    for step in (lambda x: system.step(x, u_a, u_e, 0.0), lambda x: _step(system.params, k, system.dt, x, u_a, u_e)[0]):
+        x = start
+        for _ in range(30):
+            x = step(x)
+        grads.append(torch.autograd.grad(system.signal_values(x)["theta"].sum() + x[:, 0].sum(),
+                                         (start, u_a, u_e)))
+    for a, b in zip(*grads):
+        assert torch.allclose(a, b, rtol=1e-4, atol=1e-4 * float(b.abs().max()))
+
+
 # --- baselines and scripted environments ---------------------------------------------------
 
 
