@@ -268,11 +268,11 @@ def _step(p: CartPoleParams, k: _Constants, dt: float, state: torch.Tensor, u_a:
     # lift it: that needs x'' > g tan(theta_max)... >> force_max / m_c).
     fallen = torch.maximum(theta.abs(), th_n.abs()) >= k.theta_max  # was or is down
     if bool(fallen.any()):
-        # The lying pole's angle is a constant (sign has no gradient): built outside the graph.
-        was_down = theta.abs() >= k.theta_max
-        side = torch.sign(torch.where(was_down, theta, th_n).detach())
-        th_n = torch.where(fallen, side * k.theta_max, th_n)
-        om_n = torch.where(fallen, torch.zeros_like(om_n), om_n)
+        # It lies at +-theta_max on the side it fell to (the clamp of the angle it had or has),
+        # a constant: built outside the graph.
+        lying = torch.where(theta.abs() >= k.theta_max, theta, th_n).detach().clamp(-p.theta_max, p.theta_max)
+        th_n = torch.where(fallen, lying, th_n)
+        om_n = om_n.masked_fill(fallen, 0.0)
     else:
         fallen = None
     out = torch.stack((x_n, v_n, th_n, om_n, target_n, v_target, mu, force), dim=-1)
