@@ -284,7 +284,8 @@ class _EulerStep(torch.autograd.Function):
 
     Why: autograd records some forty nodes per step, each with a fixed cost far above its
     arithmetic on a training batch (a few hundred rows); the forward here is :func:`_step`
-    itself (the same values, bit for bit) and the backward a couple of dozen plain ops. The
+    itself, run without autograd (so its clamps are plain ones), and the backward a couple of
+    dozen plain ops. The
     gradient is tested against autograd through :func:`_step` (``tests/plugins``). First
     derivatives only (nothing here takes second ones).
     """
