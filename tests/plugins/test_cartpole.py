@@ -27,6 +27,8 @@ from stl_adversarial_plugins.cartpole import (
     LQRSlidingMode,
     LQRTracking,
     Runaway,
+    _constants,
+    _step,
     dare_gain,
     linearise,
     target_profiles,
@@ -305,8 +307,6 @@ def _mixed_rows(n: int, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor,
 def test_the_steps_gradient_is_autograds_through_the_same_step(integrator: str) -> None:
     # The Euler step is one autograd node with a hand-written adjoint (plugins/cartpole.py,
     # _EulerStep); its gradient must be autograd's through the plain-op step, on every branch.
-    from stl_adversarial_plugins.cartpole import _constants, _step
-
     system = CartPole(CartPoleParams(integrator=integrator))
     k = _constants(system.params, system.dt, F64, torch.device("cpu"))
     inputs = [t.requires_grad_() for t in _mixed_rows(64, F64)]
@@ -329,8 +329,6 @@ def test_the_euler_adjoint_passes_gradcheck_and_a_long_chain(system: CartPole) -
     smooth = [t.requires_grad_() for t in smooth]
     assert torch.autograd.gradcheck(lambda *x: system.step(*x, 0.0), smooth)
     # Through 30 steps of a float32 batch: the same gradient as autograd, to float32 accuracy.
-    from stl_adversarial_plugins.cartpole import _constants, _step
-
     k = _constants(system.params, system.dt, torch.float32, torch.device("cpu"))
     start, u_a, u_e = (t.float().requires_grad_() for t in _mixed_rows(64, F64))
     grads = []
