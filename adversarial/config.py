@@ -135,6 +135,15 @@ class TrainConfig:
             rollout, and learns the attack that works on most states; a state that only another
             requirement's attack breaks (cart-pole: a target running away with full friction on
             the distance) is left to chance.
+        eval_refine_steps: after the attacker's members have played a controller, every test
+            state they did not falsify is attacked once more by local search: the most violating
+            member's action sequence improved by this many projected Adam steps on the
+            evaluation's own robustness (:mod:`adversarial.refinement`; 0: off). A policy
+            misses states whose attack lies in a corner it did not learn; a search per state
+            does not need a policy. Costs about ``eval_refine_steps`` rollouts of the test set,
+            forward and backward, per controller.
+        eval_refine_lr: the Adam learning rate of that search, in action-box coordinates (each
+            box is 2 wide).
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -185,6 +194,8 @@ class TrainConfig:
     eval_attacker_lr: float | None = None
     eval_attacker_batch: int | None = None
     eval_falsifier_per_requirement: bool = False
+    eval_refine_steps: int = 0
+    eval_refine_lr: float = 0.05
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"
@@ -243,7 +254,8 @@ def _validate(cfg: TrainConfig) -> None:
     for key in ("H", "h", "H_test", "n_test", "iterations", "defender_steps",
                 "batch_size", "attackers", "checkpoint_every"):
         need(getattr(cfg, key) >= 1, key, "an integer >= 1")
-    for key in ("attacker_steps", "attacker_restarts", "n_scenarios", "eval_attacker_steps"):
+    for key in ("attacker_steps", "attacker_restarts", "n_scenarios", "eval_attacker_steps",
+                "eval_refine_steps"):
         need(getattr(cfg, key) >= 0, key, "an integer >= 0")
     need(cfg.h <= cfg.H + 1, "h", f"a window of at most H + 1 = {cfg.H + 1} samples")
     need(cfg.H_max is None or cfg.H_max >= cfg.H, "H_max", f"None or an integer >= H = {cfg.H}")
@@ -257,6 +269,7 @@ def _validate(cfg: TrainConfig) -> None:
          "None (batch_size) or an integer >= 1")
     need(cfg.eval_attacker_lr is None or positive(cfg.eval_attacker_lr), "eval_attacker_lr",
          "None (lr_attacker) or a positive number")
+    need(positive(cfg.eval_refine_lr), "eval_refine_lr", "a positive number")
     need(cfg.grad_clip is None or positive(cfg.grad_clip), "grad_clip", "None or a positive number")
     need(positive(cfg.violation_weight) and cfg.violation_weight >= 1, "violation_weight",
          "a finite number >= 1 (1: the paper's J)")

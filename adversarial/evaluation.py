@@ -32,7 +32,11 @@ With ``eval_attacker_steps > 0`` the attacker is first adapted to each controlle
 :mod:`adversarial.adaptation`): the defender and every baseline each face two copies of the trained
 attacker that were trained further against them (one on J, one as a falsifier; ``2 K`` members,
 more with ``eval_falsifier_per_requirement``),
-so that a baseline is not scored against an attacker that never saw it.
+so that a baseline is not scored against an attacker that never saw it. With
+``eval_refine_steps > 0`` the attacker then searches further, per test state its members did not
+falsify: their most violating action sequence improved by local search against the controller
+under test (:mod:`adversarial.refinement`), kept where it is more violating by the members' rule;
+:attr:`Evaluation.network_falsified` records what the members found alone.
 
 Every rollout of a pair uses the same noise seed, so the defender and a baseline face the same
 noise sequence.
@@ -65,6 +69,7 @@ from adversarial.policies import (
     Defender,
     DefenderController,
 )
+from adversarial.refinement import refine
 from adversarial.rollout import Rollout, rollout
 from adversarial.system import Controller, Environment, System, Verdict, certified_names
 
@@ -115,6 +120,9 @@ class Evaluation:
         certified: names of the spec's requirements the certificate speaks about
             (:meth:`System.certified_requirements`; empty: all of them); falsification counts
             their violations, and so does the sweep score.
+        network_falsified: per controller, ``[N]`` bool: the test states the attacker's
+            members falsified before the refinement (``eval_refine_steps > 0``; empty without
+            it), so that the report tells what the network found from what the search added.
     """
 
     rows: list[dict[str, Any]]
@@ -130,6 +138,7 @@ class Evaluation:
     spec: Any = None
     reported: list[str] = field(default_factory=list)
     certified: list[str] = field(default_factory=list)
+    network_falsified: dict[str, np.ndarray] = field(default_factory=dict)
 
     def certified_scores(self, pair: PairResult) -> dict[str, np.ndarray]:
         """``pair``'s robustness per requirement, restricted to :attr:`certified`."""
@@ -168,7 +177,9 @@ class Evaluation:
             rates = {e: float(self.falsified(c, e).mean()) for e in self.environments}
             scripted = {e: v for e, v in rates.items() if e != ATTACKER}
             best = max(scripted, key=scripted.__getitem__, default=None)
+            network = self.network_falsified.get(c)
             out.append({"controller": c, "states": int(len(self.codes)), "attacker": rates[ATTACKER],
+                        "network": None if network is None else float(network.mean()),
                         "best_scripted": best, "scripted": scripted.get(best, 0.0),
                         "at_least_as_strong": rates[ATTACKER] >= scripted.get(best, 0.0)})
         return out
@@ -200,18 +211,43 @@ def _run_pair(system: System, spec: Any, controller: Controller, environment: En
         run = rollout(system, controller, environment, repeat_members(initial, members), steps,
                       generator=gen, where=where)
     scores = _requirement_scores(system, spec, run.states, where)
-    if members > 1:
-        # Keep, per state, the member whose rollout violates the spec, and among those (or if
-        # none does) the one with the lowest weighted robustness: a test generator keeps a
-        # falsifying scenario, whatever its weighted robustness. "Violates" counts the certified
-        # requirements: one the certificate does not cover may be violated by every member.
-        combined = per_member(combine(spec, scores), members)
-        violated = per_member(torch.stack([scores[k] < 0 for k in certified]).any(dim=0), members)
-        shift = (combined.max() - combined.min() + 1).clamp_min(1)
-        rows = torch.where(violated, combined - shift, combined).argmin(dim=0) * n + torch.arange(n, device=initial.device)
-        scores = {k: v[rows] for k, v in scores.items()}
-        run = Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
-    return scores, run
+    return _most_violating(spec, scores, run, members, n, certified)
+
+
+def _most_violating(spec: Any, scores: dict[str, torch.Tensor], run: Rollout, members: int, n: int,
+                    certified: list[str]) -> tuple[dict[str, torch.Tensor], Rollout]:
+    """Per state, of ``members`` candidate rollouts (member-major rows), the one a test generator
+    keeps: a rollout that violates the spec if there is one, and among those (or if none does)
+    the one with the lowest weighted robustness, whatever its weighted robustness. "Violates"
+    counts the certified requirements: one the certificate does not cover may be violated by
+    every member."""
+    if members == 1:
+        return scores, run
+    combined = per_member(combine(spec, scores), members)
+    violated = per_member(_violated(scores, certified), members)
+    shift = (combined.max() - combined.min() + 1).clamp_min(1)
+    rows = (torch.where(violated, combined - shift, combined).argmin(dim=0) * n
+            + torch.arange(n, device=combined.device))
+    scores = {k: v[rows] for k, v in scores.items()}
+    return scores, Rollout(run.states[rows], run.u_a[rows], run.u_e[rows], run.time)
+
+
+def _refined(system: System, spec: Any, controller: Controller, initial: torch.Tensor,
+             scores: dict[str, torch.Tensor], run: Rollout, config: TrainConfig, where: str,
+             certified: list[str]) -> tuple[dict[str, torch.Tensor], Rollout]:
+    """The attacker's most violating rollouts with every state not yet falsified refined by
+    local search (:func:`~adversarial.refinement.refine`), the better of the two kept per state."""
+    n = initial.shape[0]
+    open_rows = ~_violated(scores, certified)
+    environment = refine(system, spec, controller, initial, run, config.eval_refine_steps,
+                         config.eval_refine_lr, seed=config.test_seed + 1, requirements=certified,
+                         rows=open_rows, where=where)
+    refined, run_r = _run_pair(system, spec, controller, environment, initial, config.H_test,
+                               config.test_seed + 1, 1, f"{where} (refined)", certified)
+    both = {k: torch.cat([scores[k], refined[k]]) for k in scores}
+    runs = Rollout(torch.cat([run.states, run_r.states]), torch.cat([run.u_a, run_r.u_a]),
+                   torch.cat([run.u_e, run_r.u_e]), run.time)
+    return _most_violating(spec, both, runs, 2, n, certified)
 
 
 def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[str], n: int
@@ -336,14 +372,19 @@ def evaluate(
     rows: list[dict[str, Any]] = []
     falsification: list[dict[str, Any]] = []
     pairs: dict[tuple[str, str], PairResult] = {}
+    network: dict[str, np.ndarray] = {}
     lost = codes == Verdict.LOST
     for cname, controller in controllers.items():
         for ename, (environment, members) in environments.items():
             if ename == ATTACKER:
                 environment, members = adapted.get(cname, (environment, members))
+            where = f"in evaluation ({cname} against {ename})"
             scores_t, run = _run_pair(system, spec, controller, environment, initial,
-                                      config.H_test, config.test_seed + 1, members,
-                                      f"in evaluation ({cname} against {ename})", certified)
+                                      config.H_test, config.test_seed + 1, members, where, certified)
+            if ename == ATTACKER and config.eval_refine_steps > 0:
+                network[cname] = _violated(scores_t, certified).cpu().numpy()
+                scores_t, run = _refined(system, spec, controller, initial, scores_t, run, config,
+                                         where, certified)
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
             combined = combine(spec, scores)
             keep = None
@@ -353,7 +394,7 @@ def evaluate(
             extra = {}
             if reported is not None:
                 extra = {k: v.cpu().numpy() for k, v in _requirement_scores(
-                    system, reported, run.states, f"in evaluation ({cname} against {ename})").items()}
+                    system, reported, run.states, where).items()}
             rows += _rows(cname, ename, {**scores, **extra}, sets)
             if lost.any():
                 violated = np.stack([~satisfied(scores[k]) for k in certified]).any(axis=0)
@@ -366,5 +407,9 @@ def evaluate(
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec,
                       list(reported.names) if reported is not None else [],
-                      [] if certified == list(spec.names) else certified)
+                      [] if certified == list(spec.names) else certified, network)
+
+
+def _violated(scores: dict[str, torch.Tensor], certified: list[str]) -> torch.Tensor:
+    return torch.stack([scores[k] < 0 for k in certified]).any(dim=0)
 

@@ -11,8 +11,8 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
      "certification": {"viable": int, "lost": int, "undetermined": int},
      "falsification": [{"controller", "environment", "lost_states", "requirements",
                         "falsified_fraction"}, ...],
-     "attacker_strength": [{"controller", "states", "attacker", "best_scripted", "scripted",
-                            "at_least_as_strong"}, ...],
+     "attacker_strength": [{"controller", "states", "attacker", "network", "best_scripted",
+                            "scripted", "at_least_as_strong"}, ...],
      "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
                     "requirements": {name: robustness}, "why", "best_other",
                     "best_other_robustness", "file"}, ...],
@@ -281,15 +281,22 @@ def _markdown(report: Mapping[str, Any]) -> str:
                    f"| {r['satisfied_fraction']:.3f} | {_fmt(r['robustness_mean'])} "
                    f"| {_fmt(r['robustness_min'])} |")
     if report.get("attacker_strength"):
+        strength = report["attacker_strength"]
+        refined = any(r.get("network") is not None for r in strength)
         out += ["", "## Attacker strength", "",
                 "Share of all test states in which the attacker makes the controller violate a "
                 "requirement the certificate covers, beside the best scripted environment's: a "
-                "weaker attacker is a weak test generator.", "",
-                "| controller | attacker | best scripted | verdict |", "|---|---:|---|---|"]
-        for r in report["attacker_strength"]:
+                "weaker attacker is a weak test generator."
+                + (" The attacker is its members, then a local search from their most violating "
+                   "scenario of every state they did not falsify (`eval_refine_steps`); *members* "
+                   "is the share before the search." if refined else ""), "",
+                "| controller | attacker |" + (" members |" if refined else "") + " best scripted | verdict |",
+                "|---|---:|" + ("---:|" if refined else "") + "---|---|"]
+        for r in strength:
             scripted = "-" if r["best_scripted"] is None else f"{r['best_scripted']} {r['scripted']:.3f}"
             verdict = "at least as strong" if r["at_least_as_strong"] else "**weaker**"
-            out.append(f"| {r['controller']} | {r['attacker']:.3f} | {scripted} | {verdict} |")
+            members = "" if not refined else " - |" if r.get("network") is None else f" {r['network']:.3f} |"
+            out.append(f"| {r['controller']} | {r['attacker']:.3f} |{members} {scripted} | {verdict} |")
     if report["falsification"]:
         out += ["", "## Falsification on lost states", "",
                 "Share of the lost test states in which the environment violates a requirement "

@@ -14,8 +14,9 @@ A sweep ranks configurations by this score; ``advtrain`` writes it to ``score.js
   the spec, "not lost" says nothing about the rest, which may be lost everywhere (an energy
   budget behind a leader at full throttle); the rest still weighs in the tie-break.
 * **Worst.** The defender's satisfied fraction on those states against every environment of the
-  evaluation (the trained attacker, adapted to the defender when ``eval_attacker_steps > 0``,
-  and every scripted environment); the score is the minimum over the environments.
+  evaluation (the trained attacker, adapted to the defender when ``eval_attacker_steps > 0``
+  and its scenarios refined when ``eval_refine_steps > 0``, and every scripted environment);
+  the score is the minimum over the environments.
 * **Ties** are broken by the mean weighted robustness on the same states, again the minimum over
   the environments (it is on the spec's normalised scale).
 * **The attacker is checked.** A run trains its own attacker, so a configuration that trains a
@@ -156,11 +157,13 @@ def read_score(run_dir: str | Path) -> Score | None:
 
 def progress_score(system: Any, spec: Any, defender: Any, attacker: Any, config: Any,
                    states: int) -> Score:
-    """A cheap :class:`Score` during training: ``states`` test states, the attacker not adapted.
+    """A cheap :class:`Score` during training: ``states`` test states, the attacker not adapted
+    and its scenarios not refined.
 
-    It runs :func:`~adversarial.evaluation.evaluate` with ``n_test = states`` and
-    ``eval_attacker_steps = 0``, and leaves every random generator as it found it, so training
-    that is interrupted by progress scores computes the same numbers as training that is not.
+    It runs :func:`~adversarial.evaluation.evaluate` with ``n_test = states``,
+    ``eval_attacker_steps = 0`` and ``eval_refine_steps = 0``, and leaves every random generator
+    as it found it, so training that is interrupted by progress scores computes the same numbers
+    as training that is not.
     """
     import random
 
@@ -170,7 +173,7 @@ def progress_score(system: Any, spec: Any, defender: Any, attacker: Any, config:
 
     saved = torch.get_rng_state(), np.random.get_state(), random.getstate()
     try:
-        cfg = config.replace(n_test=states, eval_attacker_steps=0, n_scenarios=0)
+        cfg = config.replace(n_test=states, eval_attacker_steps=0, eval_refine_steps=0, n_scenarios=0)
         return score_evaluation(evaluate(system, spec, defender, attacker, cfg))
     finally:
         torch.set_rng_state(saved[0])

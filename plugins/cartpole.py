@@ -501,6 +501,12 @@ class CartPole(System):
         # and missed distance-margin states that a full-friction runaway breaks (lqr_smc, seed 2:
         # 42 states vs the scripted runaway's 44; with the angle and distance copies, 53).
         "eval_falsifier_per_requirement": True,
+        # Then a local search per test state the members did not falsify, from their most
+        # violating action sequence: the members are a policy and miss corners of the action
+        # space (seed 0: 22 states falsified against the defender where the scripted runaway
+        # broke 23; the search, 43; against lqr_smc, friction switched every step, 54 -> 968);
+        # docs/training.md, "Refining the attacker".
+        "eval_refine_steps": 200, "eval_refine_lr": 0.05,
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
