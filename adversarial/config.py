@@ -144,6 +144,12 @@ class TrainConfig:
             forward and backward, per controller.
         eval_refine_lr: the Adam learning rate of that search, in action-box coordinates (each
             box is 2 wide).
+        eval_refine_from_scripted: the search also starts from each scripted environment's
+            sequence (on the states nothing has falsified yet), and the evaluated attacker keeps
+            the most violating scenario of every start: the strongest falsifier for the
+            satisfied fractions. The attacker's strength is still judged without these starts
+            (:meth:`~adversarial.evaluation.Evaluation.attacker_strength`). Costs one search
+            per scripted environment more.
 
     Bookkeeping:
         seed: seeds every random stream of training (initial states, noise, initialisation).
@@ -196,6 +202,7 @@ class TrainConfig:
     eval_falsifier_per_requirement: bool = False
     eval_refine_steps: int = 0
     eval_refine_lr: float = 0.05
+    eval_refine_from_scripted: bool = False
     seed: int = 0
     test_seed: int = 2021
     device: str = "cpu"

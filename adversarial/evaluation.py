@@ -123,6 +123,10 @@ class Evaluation:
         network_falsified: per controller, ``[N]`` bool: the test states the attacker's
             members falsified before the refinement (``eval_refine_steps > 0``; empty without
             it), so that the report tells what the network found from what the search added.
+        own_falsified: per controller, ``[N]`` bool: those falsified by the members and the
+            search from their own sequences, before any search from a scripted environment's
+            (``eval_refine_from_scripted``); what :meth:`attacker_strength` compares with the
+            scripted environments, which a search seeded with them would beat by construction.
     """
 
     rows: list[dict[str, Any]]
@@ -139,6 +143,7 @@ class Evaluation:
     reported: list[str] = field(default_factory=list)
     certified: list[str] = field(default_factory=list)
     network_falsified: dict[str, np.ndarray] = field(default_factory=dict)
+    own_falsified: dict[str, np.ndarray] = field(default_factory=dict)
 
     def certified_scores(self, pair: PairResult) -> dict[str, np.ndarray]:
         """``pair``'s robustness per requirement, restricted to :attr:`certified`."""
@@ -177,11 +182,13 @@ class Evaluation:
             rates = {e: float(self.falsified(c, e).mean()) for e in self.environments}
             scripted = {e: v for e, v in rates.items() if e != ATTACKER}
             best = max(scripted, key=scripted.__getitem__, default=None)
-            network = self.network_falsified.get(c)
+            network, own = self.network_falsified.get(c), self.own_falsified.get(c)
+            own_rate = rates[ATTACKER] if own is None else float(own.mean())
             out.append({"controller": c, "states": int(len(self.codes)), "attacker": rates[ATTACKER],
                         "network": None if network is None else float(network.mean()),
+                        "own": None if own is None else own_rate,
                         "best_scripted": best, "scripted": scripted.get(best, 0.0),
-                        "at_least_as_strong": rates[ATTACKER] >= scripted.get(best, 0.0)})
+                        "at_least_as_strong": own_rate >= scripted.get(best, 0.0)})
         return out
 
 
@@ -234,20 +241,37 @@ def _most_violating(spec: Any, scores: dict[str, torch.Tensor], run: Rollout, me
 
 def _refined(system: System, spec: Any, controller: Controller, initial: torch.Tensor,
              scores: dict[str, torch.Tensor], run: Rollout, config: TrainConfig, where: str,
-             certified: list[str]) -> tuple[dict[str, torch.Tensor], Rollout]:
+             certified: list[str], scripted: dict[str, Environment]
+             ) -> tuple[dict[str, torch.Tensor], Rollout, torch.Tensor]:
     """The attacker's most violating rollouts with every state not yet falsified refined by
-    local search (:func:`~adversarial.refinement.refine`), the better of the two kept per state."""
+    local search (:func:`~adversarial.refinement.refine`), the more violating kept per state.
+
+    The search starts from the members' sequences, then (``eval_refine_from_scripted``) from
+    each scripted environment's, each time on the states nothing has falsified yet. Returns the
+    scores, the rollouts and the ``[N]`` falsified flags after the members' own start alone.
+    """
     n = initial.shape[0]
-    open_rows = ~_violated(scores, certified)
-    environment = refine(system, spec, controller, initial, run, config.eval_refine_steps,
-                         config.eval_refine_lr, seed=config.test_seed + 1, requirements=certified,
-                         rows=open_rows, where=where)
-    refined, run_r = _run_pair(system, spec, controller, environment, initial, config.H_test,
-                               config.test_seed + 1, 1, f"{where} (refined)", certified)
-    both = {k: torch.cat([scores[k], refined[k]]) for k in scores}
-    runs = Rollout(torch.cat([run.states, run_r.states]), torch.cat([run.u_a, run_r.u_a]),
-                   torch.cat([run.u_e, run_r.u_e]), run.time)
-    return _most_violating(spec, both, runs, 2, n, certified)
+    seed = config.test_seed + 1
+    starts: list[tuple[str, Environment | None]] = [(ATTACKER, None)]
+    if config.eval_refine_from_scripted:
+        starts += list(scripted.items())
+    own = None
+    for label, environment in starts:
+        start = run if environment is None else _run_pair(
+            system, spec, controller, environment, initial, config.H_test, seed, 1, f"{where} (from {label})",
+            certified)[1]
+        searched = refine(system, spec, controller, initial, start, config.eval_refine_steps,
+                          config.eval_refine_lr, seed=seed, requirements=certified,
+                          rows=~_violated(scores, certified), where=f"{where} (from {label})")
+        refined, run_r = _run_pair(system, spec, controller, searched, initial, config.H_test, seed, 1,
+                                   f"{where} (refined from {label})", certified)
+        both = {k: torch.cat([scores[k], refined[k]]) for k in scores}
+        runs = Rollout(torch.cat([run.states, run_r.states]), torch.cat([run.u_a, run_r.u_a]),
+                       torch.cat([run.u_e, run_r.u_e]), run.time)
+        scores, run = _most_violating(spec, both, runs, 2, n, certified)
+        if own is None:
+            own = _violated(scores, certified)
+    return scores, run, own
 
 
 def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[str], n: int
@@ -373,6 +397,8 @@ def evaluate(
     falsification: list[dict[str, Any]] = []
     pairs: dict[tuple[str, str], PairResult] = {}
     network: dict[str, np.ndarray] = {}
+    own: dict[str, np.ndarray] = {}
+    scripted = {k: env for k, (env, _) in environments.items() if k != ATTACKER}
     lost = codes == Verdict.LOST
     for cname, controller in controllers.items():
         for ename, (environment, members) in environments.items():
@@ -383,8 +409,9 @@ def evaluate(
                                       config.H_test, config.test_seed + 1, members, where, certified)
             if ename == ATTACKER and config.eval_refine_steps > 0:
                 network[cname] = _violated(scores_t, certified).cpu().numpy()
-                scores_t, run = _refined(system, spec, controller, initial, scores_t, run, config,
-                                         where, certified)
+                scores_t, run, own_flags = _refined(system, spec, controller, initial, scores_t, run, config,
+                                                    where, certified, scripted)
+                own[cname] = own_flags.cpu().numpy()
             scores = {k: v.cpu().numpy() for k, v in scores_t.items()}
             combined = combine(spec, scores)
             keep = None
@@ -407,7 +434,7 @@ def evaluate(
     return Evaluation(rows, certification, codes, falsification, scenarios, pairs, time,
                       initial.cpu(), list(controllers), list(environments), spec,
                       list(reported.names) if reported is not None else [],
-                      [] if certified == list(spec.names) else certified, network)
+                      [] if certified == list(spec.names) else certified, network, own)
 
 
 def _violated(scores: dict[str, torch.Tensor], certified: list[str]) -> torch.Tensor:

@@ -11,8 +11,8 @@ a reader never sees half a report. Plots use matplotlib's Agg backend.
      "certification": {"viable": int, "lost": int, "undetermined": int},
      "falsification": [{"controller", "environment", "lost_states", "requirements",
                         "falsified_fraction"}, ...],
-     "attacker_strength": [{"controller", "states", "attacker", "network", "best_scripted",
-                            "scripted", "at_least_as_strong"}, ...],
+     "attacker_strength": [{"controller", "states", "attacker", "network", "own",
+                            "best_scripted", "scripted", "at_least_as_strong"}, ...],
      "scenarios": [{"controller", "rank", "state_index", "robustness", "violated",
                     "requirements": {name: robustness}, "why", "best_other",
                     "best_other_robustness", "file"}, ...],
@@ -288,15 +288,20 @@ def _markdown(report: Mapping[str, Any]) -> str:
                 "requirement the certificate covers, beside the best scripted environment's: a "
                 "weaker attacker is a weak test generator."
                 + (" The attacker is its members, then a local search from their most violating "
-                   "scenario of every state they did not falsify (`eval_refine_steps`); *members* "
-                   "is the share before the search." if refined else ""), "",
-                "| controller | attacker |" + (" members |" if refined else "") + " best scripted | verdict |",
-                "|---|---:|" + ("---:|" if refined else "") + "---|---|"]
+                   "scenario of every state they did not falsify (*own search*), and, where the "
+                   "run asks for it, from every scripted environment's (`eval_refine_steps`, "
+                   "`eval_refine_from_scripted`); *members* is the share before any search. The "
+                   "verdict compares the own search with the scripts: a search seeded with them "
+                   "would beat them by construction." if refined else ""), "",
+                "| controller | attacker |" + (" own search | members |" if refined else "")
+                + " best scripted | verdict |",
+                "|---|---:|" + ("---:|---:|" if refined else "") + "---|---|"]
         for r in strength:
             scripted = "-" if r["best_scripted"] is None else f"{r['best_scripted']} {r['scripted']:.3f}"
             verdict = "at least as strong" if r["at_least_as_strong"] else "**weaker**"
-            members = "" if not refined else " - |" if r.get("network") is None else f" {r['network']:.3f} |"
-            out.append(f"| {r['controller']} | {r['attacker']:.3f} |{members} {scripted} | {verdict} |")
+            stages = "" if not refined else "".join(
+                " - |" if r.get(k) is None else f" {r[k]:.3f} |" for k in ("own", "network"))
+            out.append(f"| {r['controller']} | {r['attacker']:.3f} |{stages} {scripted} | {verdict} |")
     if report["falsification"]:
         out += ["", "## Falsification on lost states", "",
                 "Share of the lost test states in which the environment violates a requirement "

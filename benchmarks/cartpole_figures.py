@@ -8,6 +8,8 @@
 * ``worst_scenario.png``: the scenario the trained attacker found worst against the defender
   (``scenarios/defender-1.csv`` of the run's report), with what the baseline does from that
   state against the same attacker actions replayed open loop.
+* ``baseline_attacked.png``: the same the other way round: the attacker's first scenario against
+  the baseline (``scenarios/lqr_smc-1.csv``), the defender replayed on its actions.
 
 It also evaluates the run (as ``adveval``: the attacker adapted to each controller) and prints
 the markdown tables of docs/results.md: the satisfied fraction per requirement and of both
@@ -149,23 +151,32 @@ def main() -> None:
         worst = int(np.argmin(combined))
         _save(system, spec, time, {n: _arrays(system, r, worst) for n, r in runs.items()},
               f"where the defender fails: '{args.env}', test state {worst}", args.out / "defender_fails.png")
-    scenario = args.run_dir / "scenarios" / "defender-1.csv"
-    if scenario.exists():
-        with scenario.open() as fh:
-            rows = list(csv.DictReader(fh))
-        cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-        names = system.state_names
-        s0 = torch.tensor([[cols[n][0] for n in names]], dtype=torch.float64)
-        ue = np.column_stack([cols[f"ue_{n}"] for n in system.attacker_action.names])[:-1]
-        with torch.no_grad():
-            base = rollout(system, baseline, Replay(ue), s0, len(ue))
-        recorded = {k: cols[k] for k in system.signal_names()}
-        recorded["u_a"] = np.column_stack([cols[f"ua_{n}"] for n in system.defender_action.names])[:-1]
-        recorded["u_e"] = ue
-        _save(system, spec, cols["time"], {"defender (attacker's worst)": recorded,
-                                          f"{BASELINE} (same actions replayed)": _arrays(system, base, 0)},
-              "the attacker's worst scenario against the defender", args.out / "worst_scenario.png")
+    _scenario_figure(system, spec, args.run_dir, "defender", BASELINE, baseline,
+                     args.out / "worst_scenario.png")
+    _scenario_figure(system, spec, args.run_dir, BASELINE, "defender", defender,
+                     args.out / "baseline_attacked.png")
 
+
+def _scenario_figure(system, spec, run_dir: Path, name: str, other: str, controller, path: Path) -> None:
+    """The attacker's first scenario against ``name`` (``scenarios/<name>-1.csv`` of the run's
+    report: where it fails and another controller does not, if anywhere), beside what
+    ``controller`` (``other``) does from that state against the same attacker actions."""
+    scenario = run_dir / "scenarios" / f"{name}-1.csv"
+    if not scenario.exists():
+        return
+    with scenario.open() as fh:
+        rows = list(csv.DictReader(fh))
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    s0 = torch.tensor([[cols[n][0] for n in system.state_names]], dtype=torch.float64)
+    ue = np.column_stack([cols[f"ue_{n}"] for n in system.attacker_action.names])[:-1]
+    with torch.no_grad():
+        replayed = rollout(system, controller, Replay(ue), s0, len(ue))
+    recorded = {k: cols[k] for k in system.signal_names()}
+    recorded["u_a"] = np.column_stack([cols[f"ua_{n}"] for n in system.defender_action.names])[:-1]
+    recorded["u_e"] = ue
+    _save(system, spec, cols["time"], {f"{name} (attacker's worst)": recorded,
+                                      f"{other} (same actions replayed)": _arrays(system, replayed, 0)},
+          f"the attacker's worst scenario against {name}", path)
 
 if __name__ == "__main__":
     main()

@@ -502,11 +502,12 @@ class CartPole(System):
         # 42 states vs the scripted runaway's 44; with the angle and distance copies, 53).
         "eval_falsifier_per_requirement": True,
         # Then a local search per test state the members did not falsify, from their most
-        # violating action sequence: the members are a policy and miss corners of the action
-        # space (seed 0: 22 states falsified against the defender where the scripted runaway
-        # broke 23; the search, 43; against lqr_smc, friction switched every step, 54 -> 968);
+        # violating action sequence and from every scripted environment's: the members are a
+        # policy and miss corners of the action space (seed 0: 22 states falsified against the
+        # defender where the scripted runaway broke 23; searched from their sequences, 43; from
+        # runaway's, 129; against lqr_smc, friction switched every step, 54 -> 968);
         # docs/training.md, "Refining the attacker".
-        "eval_refine_steps": 200, "eval_refine_lr": 0.05,
+        "eval_refine_steps": 100, "eval_refine_lr": 0.05, "eval_refine_from_scripted": True,
     }
 
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:

@@ -96,8 +96,9 @@ def study(run_dirs: Iterable[Path]) -> dict[str, Any]:
 def strength_table(result: dict[str, Any]) -> list[str]:
     """Markdown lines: per controller (rows) and seed (columns), the attacker's falsified share
     of all test states beside the best scripted environment's (``**weaker**`` where it is
-    below), with its members' share before the local search where the run refined
-    (``eval_refine_steps``); no lines when the runs' reports have no such rows.
+    below), where the run refined (``eval_refine_steps``) with the share after the search from
+    the members' own sequences (what the verdict compares) and the members' share before any
+    search; no lines when the runs' reports have no such rows.
 
     Example:
         >>> r = {"strength": [{"seed": 0, "controller": "pd", "attacker": 0.05, "best_scripted": "runaway",
@@ -106,7 +107,7 @@ def strength_table(result: dict[str, Any]) -> list[str]:
         '| pd | 0.050 vs runaway 0.040 |'
         >>> r["strength"][0]["network"] = 0.03
         >>> strength_table(r)[-1]
-        '| pd | 0.050 (members 0.030) vs runaway 0.040 |'
+        '| pd | 0.050 (own search 0.050, members 0.030) vs runaway 0.040 |'
     """
     entries = result.get("strength") or []
     if not entries:
@@ -123,7 +124,8 @@ def strength_table(result: dict[str, Any]) -> list[str]:
                 cells.append("-")
                 continue
             text = (f"{e['attacker']:.3f}"
-                    + ("" if e.get("network") is None else f" (members {e['network']:.3f})")
+                    + ("" if e.get("network") is None else
+                       f" (own search {e.get('own', e['attacker']):.3f}, members {e['network']:.3f})")
                     + ("" if e["best_scripted"] is None else f" vs {e['best_scripted']} {e['scripted']:.3f}"))
             cells.append(text if e["at_least_as_strong"] else f"**weaker**: {text}")
         out.append(f"| {c} | " + " | ".join(cells) + " |")

@@ -106,7 +106,8 @@ def test_evaluation_with_refinement_is_at_least_as_strong_and_says_what_the_netw
     strength = {r["controller"]: r for r in refined.attacker_strength()}
     assert strength["pd"]["network"] == pytest.approx(plain.falsified("pd", ATTACKER).mean())
     assert strength["pd"]["attacker"] > strength["pd"]["network"]
-    assert all(r["network"] is None for r in plain.attacker_strength())
+    assert strength["pd"]["own"] == strength["pd"]["attacker"]  # no scripted starts
+    assert all(r["network"] is None and r["own"] is None for r in plain.attacker_strength())
     # The scenario kept is a genuine rollout: it replays to the same robustness.
     pair = refined.pairs["pd", ATTACKER]
     replay = rollout(toy, toy.baselines()["pd"], OpenLoop(toy, OpenLoop.coordinates(toy, pair.rollout)),
@@ -131,6 +132,25 @@ def test_the_report_shows_the_members_share_beside_the_refined_one(toy, toy_spec
     ev = evaluate(toy, toy_spec, defender, attacker, cfg)
     write_report(tmp_path, toy, ev, train_seconds=0.0, iterations=0)
     md = (tmp_path / "report.md").read_text()
-    assert "| controller | attacker | members | best scripted | verdict |" in md
+    assert "| controller | attacker | own search | members | best scripted | verdict |" in md
     pd = next(r for r in ev.attacker_strength() if r["controller"] == "pd")
-    assert f"| pd | {pd['attacker']:.3f} | {pd['network']:.3f} |" in md
+    assert f"| pd | {pd['attacker']:.3f} | {pd['own']:.3f} | {pd['network']:.3f} |" in md
+
+
+def test_searching_from_the_scripted_environments_too(toy, toy_spec, fast_config):
+    """``eval_refine_from_scripted``: every scripted environment's falsifications are the
+    attacker's too, the own search's are kept apart, and the verdict is the own search's."""
+    cfg = fast_config("n_test=48", "H_test=40", "eval_refine_steps=10", "eval_refine_lr=0.2")
+    defender, attacker = _players(toy)
+    own = evaluate(toy, toy_spec, defender, attacker, cfg)
+    every = evaluate(toy, toy_spec, defender, attacker, cfg.replace(eval_refine_from_scripted=True))
+    for c in (DEFENDER, "pd"):
+        np.testing.assert_array_equal(every.own_falsified[c], own.falsified(c, ATTACKER))
+        np.testing.assert_array_equal(every.network_falsified[c], own.network_falsified[c])
+        final = every.falsified(c, ATTACKER)
+        assert bool((final >= own.falsified(c, ATTACKER)).all())
+        for e in ("zero", "push", "random"):
+            assert bool((final >= every.falsified(c, e)).all())
+    for r, r_own in zip(every.attacker_strength(), own.attacker_strength()):
+        assert r["own"] == r_own["attacker"] and r["attacker"] >= r["own"]
+        assert r["at_least_as_strong"] == (r["own"] >= r["scripted"])

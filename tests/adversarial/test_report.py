@@ -102,9 +102,9 @@ def test_attacker_strength_per_controller(report_dir):
     rows = report["attacker_strength"]
     assert [r["controller"] for r in rows] == ["defender", "pd"]
     for r in rows:
-        assert set(r) == {"controller", "states", "attacker", "network", "best_scripted", "scripted",
-                          "at_least_as_strong"}
-        assert r["network"] is None  # no refinement in this run
+        assert set(r) == {"controller", "states", "attacker", "network", "own", "best_scripted",
+                          "scripted", "at_least_as_strong"}
+        assert r["network"] is None and r["own"] is None  # no refinement in this run
         assert 0 <= r["attacker"] <= 1 and 0 <= r["scripted"] <= 1 and r["states"] > 0
         assert r["at_least_as_strong"] == (r["attacker"] >= r["scripted"])
         per_req = {x["requirement"]: x["satisfied_fraction"] for x in report["evaluation"]
