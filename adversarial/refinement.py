@@ -16,10 +16,11 @@ evaluation rolls out like any other and merges with the attacker's members by th
 rule (a violating rollout first, then the lowest weighted robustness), so refining never makes
 the attacker weaker, and every falsification it adds is an ordinary, replayable scenario.
 
-It starts only from the attacker's own actions, never from a scripted environment's: the
-attacker's falsification rate is compared with the best scripted environment's
-(:meth:`~adversarial.evaluation.Evaluation.attacker_strength`), and a search seeded with the
-scripted actions would win that comparison by construction.
+Where the search starts is the caller's: the evaluation starts it from the members' sequences
+and, with ``eval_refine_from_scripted``, from every scripted environment's too (a local search
+ends where its start leads it). The attacker's strength is judged on the members' start alone
+(:meth:`~adversarial.evaluation.Evaluation.attacker_strength`): a search seeded with the
+scripted sequences would beat them by construction.
 """
 
 from __future__ import annotations
