@@ -40,24 +40,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from adversarial.evaluation import _requirement_scores  # noqa: E402
 from adversarial.objective import combine  # noqa: E402
 from adversarial.policies import DefenderController  # noqa: E402
-from adversarial.rollout import rollout  # noqa: E402
+from adversarial.refinement import OpenLoop  # noqa: E402
+from adversarial.rollout import Rollout, rollout  # noqa: E402
 from adversarial.runs import open_run  # noqa: E402
-from adversarial.system import Environment, Verdict  # noqa: E402
+from adversarial.system import Verdict  # noqa: E402
 
 BASELINE = "lqr_smc"
-
-
-class Replay(Environment):
-    """Replays recorded attacker actions ``[T, E]`` open loop (the same for every row)."""
-
-    def __init__(self, actions: np.ndarray) -> None:
-        self.actions = torch.as_tensor(actions, dtype=torch.float64)
-
-    def reset(self, state, generator=None):
-        return None
-
-    def act(self, state, obs, step, memory):
-        return self.actions[step].to(state).expand(state.shape[0], -1).clone(), None
 
 
 def _arrays(system, run, i: int) -> dict[str, np.ndarray]:
@@ -167,10 +155,13 @@ def _scenario_figure(system, spec, run_dir: Path, name: str, other: str, control
     with scenario.open() as fh:
         rows = list(csv.DictReader(fh))
     cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    s0 = torch.tensor([[cols[n][0] for n in system.state_names]], dtype=torch.float64)
+    states = torch.tensor(np.column_stack([cols[n] for n in system.state_names]))[None]
     ue = np.column_stack([cols[f"ue_{n}"] for n in system.attacker_action.names])[:-1]
+    # Replayed in box coordinates, so the actions stay admissible where the box moves with the state.
+    recorded_run = Rollout(states, torch.empty(1, len(ue), 0), torch.tensor(ue)[None], torch.tensor(cols["time"]))
     with torch.no_grad():
-        replayed = rollout(system, controller, Replay(ue), s0, len(ue))
+        replayed = rollout(system, controller, OpenLoop(system, OpenLoop.coordinates(system, recorded_run)),
+                           states[:, 0], len(ue))
     recorded = {k: cols[k] for k in system.signal_names()}
     recorded["u_a"] = np.column_stack([cols[f"ua_{n}"] for n in system.defender_action.names])[:-1]
     recorded["u_e"] = ue
