@@ -12,7 +12,15 @@ Usage::
 
     python benchmarks/cartpole_study.py tune  [--speed 1.0] [--states 100]
     python benchmarks/cartpole_study.py speed [--states 100]
+    python benchmarks/cartpole_study.py robust [--states 100] [--steps 100] [--filters 0,0.1,0.15]
+        [--weights "10,1,1000,10,0.1;3,1,1000,10,0.1"]
     python benchmarks/cartpole_study.py witness [--states 1000]
+
+``robust``: the tuned ``lqr_smc`` with a low-pass on the target velocity it observes (time
+constants ``--filters``) and LQRs on the distance and the cart's own velocity, which ignore the
+target's (``--weights``): the score of ``tune`` on the same states beside the share of them the
+evaluation's local search (docs/training.md, "Refining the attacker"; from every scripted
+environment's actions, ``--steps`` Adam steps) falsifies.
 
 ``witness``: for a grid of linear witnesses (LQR tunings, and how much of the target's velocity
 they use), how many test states ``CartPole.viable`` proves VIABLE at 0.5, 0.75 and 1 m/s.
@@ -33,9 +41,19 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from adversarial.config import resolve_config  # noqa: E402
+from adversarial.evaluation import _refined, _run_pair, _violated  # noqa: E402
 from adversarial.rollout import rollout  # noqa: E402
-from adversarial.system import Controller, Environment  # noqa: E402
-from stl_adversarial_plugins.cartpole import DIST_REQ, THETA_REQ, CartPole  # noqa: E402
+from adversarial.runs import load_checked_spec  # noqa: E402
+from adversarial.system import Controller, Environment, certified_names  # noqa: E402
+from stl_adversarial_plugins.cartpole import (  # noqa: E402
+    DIST_REQ,
+    SMC_TUNED,
+    THETA_REQ,
+    CartPole,
+    LQRSlidingMode,
+    PositionLQR,
+)
 
 STEPS = 200
 
@@ -157,6 +175,50 @@ def _report(label: str, grid: list[dict], res: torch.Tensor, top: int, keep=None
         print(f"{grid[i]}  mean {mean[i]:.3f}  worst {worst[i]:.3f}")
 
 
+def robust_study(initial: torch.Tensor, controllers: dict[str, Controller], steps: int) -> None:
+    """Per controller: the 16-case score of ``tune`` and the states the search falsifies from
+    every scripted start (from ``still``'s first), as the evaluation's search does."""
+    system = CartPole()
+    spec = load_checked_spec(Path(system.default_spec), system)
+    cfg = resolve_config(plugin_defaults=system.default_hparams,
+                         overrides=[f"eval_refine_steps={steps}", "eval_refine_from_scripted=true"])
+    certified = certified_names(system, spec)
+    scripted = system.scripted_environments()
+    seed, n = cfg.test_seed + 1, initial.shape[0]
+    print(f"| controller | 16 cases: mean | worst | scripted: falsified states | searched: falsified (angle / distance) of {n} |")
+    print("|---|---:|---:|---|---:|")
+    for label, controller in controllers.items():
+        cases = []
+        for _, half, mu, sign in tune_cases():
+            env = Square(system, *(torch.full((n,), v, dtype=torch.float64) for v in (min(half, 1e9), mu, sign)))
+            with torch.no_grad():
+                cases.append(satisfied(system, rollout(system, controller, env, initial, STEPS).states).double().mean())
+        cases_t = torch.stack(cases)
+        broken = {}
+        for name, env in scripted.items():
+            scores, run = _run_pair(system, spec, controller, env, initial, cfg.H_test, seed, 1, name, certified)
+            broken[name] = int(_violated(scores, certified).sum())
+            if name == "still":
+                start = scores, run
+        searched, _, _ = _refined(system, spec, controller, initial, *start, cfg, label, certified, scripted)
+        per = [int((searched[r] < 0).sum()) for r in certified]
+        print(f"| {label} | {cases_t.mean():.3f} | {cases_t.min():.3f} | "
+              + (", ".join(f"{k} {v}" for k, v in broken.items() if v) or "none")
+              + f" | {int(_violated(searched, certified).sum())} ({' / '.join(map(str, per))}) |", flush=True)
+
+
+def robust_controllers(system: CartPole, filters: list[float], weights: list[str]) -> dict[str, Controller]:
+    """The tuned ``lqr_smc`` with each target-velocity filter, and position-only LQRs
+    (:class:`PositionLQR`) with each ``q_x,q_v,q_theta,q_omega,r``."""
+    out: dict[str, Controller] = {
+        f"`lqr_smc`, `v_filter={tau:g}`": LQRSlidingMode(system, **{**SMC_TUNED, "v_filter": tau}) for tau in filters}
+    for w in weights:
+        *q, r = (float(x) for x in w.split(","))
+        out[f"position-only LQR, `Q = diag({', '.join(f'{x:g}' for x in q)})`, `R = {r:g}`"] = (
+            PositionLQR(system, tuple(q), r))
+    return out
+
+
 def witness_study(states: int, top: int) -> None:
     """VIABLE test states per linear witness (LQR tunings x uses of v_target) at several speeds."""
     speeds = (0.5, 0.75, 1.0)
@@ -178,10 +240,14 @@ def witness_study(states: int, top: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=("tune", "speed", "witness"))
+    ap.add_argument("what", choices=("tune", "speed", "witness", "robust"))
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--states", type=int, default=100)
     ap.add_argument("--top", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=100, help="robust: the search's Adam steps per start")
+    ap.add_argument("--filters", default="0,0.1,0.15,0.2", help="robust: lqr_smc's target-velocity filters [s]")
+    ap.add_argument("--weights", default="10,1,1000,10,0.1",
+                    help="robust: position-only LQRs, 'q_x,q_v,q_theta,q_omega,r' separated by ';'")
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.what == "tune":
@@ -197,6 +263,12 @@ def main() -> None:
         res = score(system, grid, initial, cases)
         _report("LQR + sliding mode + position correction", grid, res, args.top)
         _report("... with an active sliding-mode term", grid, res, args.top, lambda g: g["smc_gain"] > 0)
+    elif args.what == "robust":
+        system = CartPole()
+        initial = system.sample_initial(args.states, torch.Generator().manual_seed(1), "test", torch.float64)
+        filters = [float(f) for f in args.filters.split(",")] if args.filters else []
+        robust_study(initial, robust_controllers(system, filters, args.weights.split(";") if args.weights else []),
+                     args.steps)
     elif args.what == "witness":
         witness_study(args.states, args.top)
     else:

@@ -133,18 +133,23 @@ def run_study(plugin: str, out: Path, args: argparse.Namespace) -> float:
     return wall
 
 
-def reevaluate(plugin: str, out: Path) -> None:
-    """Evaluate the study's runs again with this code (``adveval RUN``, in place) and rebuild
-    its tables: for a change of the evaluation that leaves training bit-identical (the runs'
-    checkpoints are kept; their training times are the original ones)."""
+def reevaluate(plugin: str, out: Path, jobs: int) -> None:
+    """Evaluate the study's runs again with this code (``adveval RUN``, in place, ``jobs`` at a
+    time) and rebuild its tables: for a change of the evaluation that leaves training
+    bit-identical (the runs' checkpoints are kept; their training times are the original ones)."""
     from adversarial.sweep.study import study, write_study
 
     runs = sorted(p.parent for p in out.glob("trials/*/config.json"))
-    for run in runs:
-        cmd = [_command("adveval"), str(run)]
-        print("$", " ".join(cmd), flush=True)
-        if subprocess.run(cmd, cwd=ROOT, stdout=subprocess.DEVNULL).returncode not in (0, 1):
-            raise SystemExit(f"reproduce: {plugin}: adveval {run} failed")
+    failed = []
+    for start in range(0, len(runs), jobs):
+        procs = []
+        for run in runs[start:start + jobs]:
+            cmd = [_command("adveval"), str(run)]
+            print("$", " ".join(cmd), flush=True)
+            procs.append((run, subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL)))
+        failed += [run for run, proc in procs if proc.wait() not in (0, 1)]
+    if failed:
+        raise SystemExit(f"reproduce: {plugin}: adveval {failed[0]} failed")
     result = study(runs)
     write_study(result, out, f"{plugin}: {len(result['seeds'])} seeds")
     saved = out / "reproduce.json"
@@ -465,7 +470,8 @@ def main() -> int:
             previous.carry(plugin, "not asked for", sections, rows, done)
             continue
         if args.reevaluate and (out / "study.json").is_file():
-            reevaluate(plugin, out)
+            # As many evaluations at once as the study ran trials (each run's threads are its own).
+            reevaluate(plugin, out, max(1, int((os.cpu_count() or 1) / args.cpus_per_trial)))
         if args.write_only or args.reevaluate:
             saved = out / "reproduce.json"
             wall = json.loads(saved.read_text())["wall_seconds"] if saved.is_file() else 0.0

@@ -59,7 +59,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
-    "CartPole", "CartPoleParams", "LQRSlidingMode", "LQRTracking", "LinearWitness", "Runaway", "dare_gain",
+    "CartPole", "CartPoleParams", "LQRSlidingMode", "LQRTracking", "PositionLQR", "Runaway", "dare_gain",
     "linearise", "target_profiles",
 ]
 
@@ -485,11 +485,12 @@ class CartPole(System):
         # angle from 0.991 of the states against it (lqr_smc: 1.000); docs/cartpole.md.
         "scripted_envs": ("still", "reversals", "reversals_free", "runaway"), "attackers": 2,
         "attacker_bias_spread": 2.0, "violation_weight": 100.0,
-        # Windows count as violated 15 mrad short of 0.2 rad and 6 cm short of 2 m (0.01 and
-        # 0.002 normalised): on the bounds themselves the defender lost 1-6 states to the
+        # Windows count as violated 15 mrad short of 0.2 rad and 15 cm short of 2 m (0.01 and
+        # 0.005 normalised): on the bounds themselves the defender lost 1-6 states to the
         # scripted reversals, each a few mrad past 0.2 rad in the first 0.2 s, where lqr_smc
-        # kept 4-7 mrad of room; docs/cartpole.md, "Training".
-        "violation_margins": ("angle=0.01", "distance=0.002"),
+        # kept 4-7 mrad of room; with 6 cm of distance room (0.002) the attacker's search broke
+        # the seed-0 defender's distance on 130 states, with 15 cm on 16; docs/cartpole.md.
+        "violation_margins": ("angle=0.01", "distance=0.005"),
         "scripted_mix": 0.25, "scripted_mix_envs": ("still", "reversals_free"),
         # The attacker's adaptation before evaluation: on the test horizon (a falsifier adapted
         # on 100 steps never played steps 100-200), at 4x the training rate and batch (a few
@@ -617,13 +618,15 @@ class CartPole(System):
         return dare_gain(A, B, np.diag(q), np.array([[r]]))[0]
 
     def baselines(self) -> dict[str, Controller]:
-        """``lqr`` (plain LQR tracking) and ``lqr_smc`` (LQR + sliding mode + position correction).
+        """``lqr`` (plain LQR tracking), ``lqr_smc`` (LQR + sliding mode + position correction)
+        and ``lqr_pos`` (LQR on the distance and the cart's own velocity, :class:`PositionLQR`).
 
         Gains tuned for these bounds, see docs/cartpole.md ("Baselines").
         """
         return {
             "lqr": LQRTracking(self, q=LQR_Q, r=LQR_R),
             "lqr_smc": LQRSlidingMode(self, **SMC_TUNED),
+            "lqr_pos": PositionLQR(self, q=POS_Q, r=POS_R),
         }
 
     def scripted_environments(self) -> dict[str, Environment]:
@@ -641,7 +644,7 @@ class CartPole(System):
         LOST: against a target that runs off at full speed (either way), every defender loses the
         pole or the target; the proof bounds the motion of ``q = x + l theta`` by a double
         integrator whenever ``|theta| < 0.2`` (docs/cartpole.md, "Certification").
-        VIABLE: the linear witness controller :class:`LinearWitness` keeps both requirements
+        VIABLE: the linear witness controller :class:`PositionLQR` keeps both requirements
         against every friction and target sequence: a worst-case (peak-to-peak) bound of its
         closed loop, with the nonlinearity and the friction as bounded disturbances
         (:meth:`viable`). Both are proofs for the semi-implicit Euler scheme only (with ``rk4``
@@ -665,10 +668,10 @@ class CartPole(System):
         return torch.as_tensor(codes, dtype=torch.int64, device=initial.device)
 
     def viable(self, s: np.ndarray, steps: int, gains: np.ndarray | None = None) -> np.ndarray:
-        """Which states ``[N, 8]`` :class:`LinearWitness` provably keeps in both bands for ``steps`` steps.
+        """Which states ``[N, 8]`` :class:`PositionLQR` provably keeps in both bands for ``steps`` steps.
 
         ``gains``: another linear witness ``k [5]``, ``f = -k . (x - target, v, theta, omega,
-        v_target)`` (default :meth:`LinearWitness.gains`; the study that chose it passes others).
+        v_target)`` (default :meth:`PositionLQR.gains`; the study that chose it passes others).
 
         The witness's closed loop on ``z = (x - target, v, theta, omega, v_target)``, linearised
         at the upright rest with friction ``mu_max / 2``, is ``z' = M z + G u + E1 d_a + E2 d_p``:
@@ -689,7 +692,7 @@ class CartPole(System):
             return np.zeros(s.shape[0], dtype=bool)
         mu0 = p.mu_max / 2
         A, B = linearise(p, dt, mu0)
-        k5 = LinearWitness.gains(self) if gains is None else np.asarray(gains, dtype=np.float64)
+        k5 = PositionLQR.gains(self) if gains is None else np.asarray(gains, dtype=np.float64)
         M = np.zeros((5, 5))
         M[:4, :4] = A
         M[:4, :] -= np.outer(B[:, 0], k5)
@@ -831,26 +834,56 @@ class LQRSlidingMode(LQRTracking):
     dead_zone) / (ramp - dead_zone), 0, 1)``: nothing inside the dead zone, full ``F_s`` from
     ``|sigma| >= ramp``. The position correction's sign follows the LQR's position gain
     (non-minimum phase: the cart first moves away to tilt the pole towards the target).
+
+    ``v_filter`` is the time constant in seconds of a first-order low-pass on the observed target
+    velocity, which both terms then use (0: none, the reference's law). The attacker sets the
+    target's velocity every sample; unfiltered, a velocity flipped every sample goes straight
+    into the force through the high gains (docs/cartpole.md, "Baselines").
+
+    Example:
+        >>> sys = CartPole()
+        >>> flips = torch.tensor([[0.0, 0.0, 0.0, 0.0, v] for v in (1.0, -1.0, 1.0, -1.0)], dtype=torch.float64)
+        >>> def forces(c, mem=None):
+        ...     out = []
+        ...     for obs in flips:
+        ...         u, mem = c.act(None, obs[None], 0, mem)
+        ...         out.append(round(u.item(), 1))
+        ...     return out
+        >>> forces(LQRSlidingMode(sys, **SMC_TUNED, v_filter=0.0))
+        [-11.6, 11.6, -11.6, 11.6]
+        >>> forces(LQRSlidingMode(sys, **SMC_TUNED, v_filter=0.15))
+        [-11.6, -5.8, -7.2, -2.5]
     """
 
     def __init__(self, system: CartPole, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
                  r: float = 1.0, clip_dist: float = math.inf, clip_speed: float = math.inf,
                  smc_gain: float = 30.0, dead_zone: float = 0.1, ramp: float = 0.6,
-                 kp: float = 0.0, kv: float = 0.0) -> None:
+                 kp: float = 0.0, kv: float = 0.0, v_filter: float = 0.0) -> None:
         super().__init__(system, q, r, clip_dist, clip_speed)
         if not 0 <= dead_zone < ramp:
             raise ValueError(f"LQRSlidingMode: need 0 <= dead_zone < ramp, got {dead_zone}, {ramp}")
+        if not v_filter >= 0:
+            raise ValueError(f"LQRSlidingMode: need v_filter >= 0 (seconds), got {v_filter}")
         self.smc_gain, self.dead_zone, self.ramp, self.kp, self.kv = smc_gain, dead_zone, ramp, kp, kv
+        # The discrete low-pass's weight on each new sample (1: no filter).
+        self.blend = system.dt / (v_filter + system.dt)
 
-    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: None):
-        dist, v, theta, omega, v_target = obs.unbind(-1)
+    def act(self, state: torch.Tensor, obs: torch.Tensor, step: int, memory: torch.Tensor | None):
+        # The memory is the filtered target velocity [B]; it starts at the first observation.
+        v_target = obs[:, 4] if memory is None else torch.lerp(memory, obs[:, 4], self.blend)
+        obs = torch.cat((obs[:, :4], v_target[:, None]), dim=-1)
+        dist, v, theta, omega = obs[:, :4].unbind(-1)
         sigma = theta + omega
         level = ((sigma.abs() - self.dead_zone) / (self.ramp - self.dead_zone)).clamp(0.0, 1.0)
         u = (self.feedback(obs) + self.smc_gain * torch.sign(sigma) * level
              + self.kp * dist + self.kv * (v - v_target))
-        return self.system.defender_action.clip(u[:, None]), None
+        return self.system.defender_action.clip(u[:, None]), v_target
 
 
+#: ``lqr_pos``'s weights (a :class:`PositionLQR`): the best of a grid scored on the tuning's
+#: 16 worst cases and on the states the evaluation's search falsifies (docs/cartpole.md).
+POS_Q: tuple[float, float, float, float] = (10.0, 1.0, 1000.0, 1.0)
+POS_R: float = 0.01
 #: Weights of the VIABLE certificate's witness (an LQR that ignores the target's velocity): the
 #: best of a grid of LQR tunings at 0.5 and 0.75 m/s (docs/cartpole.md, "Certification").
 WITNESS_Q: tuple[float, float, float, float] = (10.0, 1.0, 1000.0, 10.0)
@@ -861,27 +894,33 @@ WITNESS_ASSUMPTIONS: tuple[tuple[float, float, float], ...] = ((1.5, 1.5, 10.0),
                                                                 (2.5, 3.0, 30.0))
 
 
-class LinearWitness(Controller):
-    """The witness of the VIABLE certificate: ``f = -K (x - target, v, theta, omega)``, no saturation.
+class PositionLQR(Controller):
+    """LQR on the distance and the cart's own velocity: ``f = -K (x - target, v, theta, omega)``.
 
-    An LQR (:data:`WITNESS_Q`, :data:`WITNESS_R`, friction ``mu_max / 2`` in the design model)
-    on the distance and the cart's own velocity: it does not use the target's velocity, which
-    an attacker can flip every step. :meth:`CartPole.viable` proves, per state, that its force
-    stays inside the box; it is clipped here all the same (it acts from any state).
+    It does not use the target's velocity, which an attacker can flip every step (a law that
+    reacts to it chatters), and has no saturation; the force is clipped to the box. ``K`` is
+    the LQR gain of the linearisation (friction ``mu_max / 2``) for ``Q = diag(q)``, ``R = r``.
+    With the default weights (:data:`WITNESS_Q`, :data:`WITNESS_R`) it is the witness of the
+    VIABLE certificate (:meth:`CartPole.viable` proves, per state, that its force stays inside
+    the box); with :data:`POS_Q`, :data:`POS_R` the baseline ``lqr_pos``.
 
     Example:
         >>> sys = CartPole()
-        >>> [round(float(k), 2) for k in LinearWitness.gains(sys)]
+        >>> [round(float(k), 2) for k in PositionLQR.gains(sys)]
         [-4.75, -8.36, -74.17, -11.73, 0.0]
+        >>> [round(float(k), 2) for k in PositionLQR.gains(sys, POS_Q, POS_R)]
+        [-10.57, -17.22, -139.35, -17.27, 0.0]
     """
 
-    def __init__(self, system: CartPole) -> None:
-        self.system, self.K = system, torch.as_tensor(self.gains(system))
+    def __init__(self, system: CartPole, q: tuple[float, float, float, float] = WITNESS_Q,
+                 r: float = WITNESS_R) -> None:
+        self.system, self.K = system, torch.as_tensor(self.gains(system, q, r))
 
     @staticmethod
-    def gains(system: CartPole) -> np.ndarray:
+    def gains(system: CartPole, q: tuple[float, float, float, float] = WITNESS_Q,
+              r: float = WITNESS_R) -> np.ndarray:
         """``k [5]`` with ``f = -k . (x - target, v, theta, omega, v_target)`` (the last is 0)."""
-        return np.append(system.lqr_gain(WITNESS_Q, WITNESS_R), 0.0)
+        return np.append(system.lqr_gain(q, r), 0.0)
 
     def reset(self, state: torch.Tensor, generator: torch.Generator | None = None) -> None:
         return None

@@ -18,14 +18,15 @@ from adversarial.system import Controller, Environment, Verdict
 from adversarial.training import Trainer
 from stl.spec import load_spec
 from stl_adversarial_plugins.cartpole import (
+    SMC_TUNED,
     SPEC_PATH,
     TRAIN_OFFSET,
     TRAIN_WIDEN,
     CartPole,
     CartPoleParams,
-    LinearWitness,
     LQRSlidingMode,
     LQRTracking,
+    PositionLQR,
     Runaway,
     _constants,
     _step,
@@ -361,7 +362,7 @@ def test_lqr_gain_is_the_riccati_fixed_point_and_stabilises(system: CartPole) ->
         dare_gain(np.array([[2.0]]), np.array([[0.0]]), np.eye(1), np.eye(1))
 
 
-@pytest.mark.parametrize("name", ["lqr", "lqr_smc"])
+@pytest.mark.parametrize("name", ["lqr", "lqr_smc", "lqr_pos"])
 def test_baselines_balance_and_track_a_still_target(system: CartPole, test_states, name) -> None:
     run = rollout(system, system.baselines()[name], system.scripted_environments()["still"], test_states, 200)
     assert _satisfied(system, run).double().mean() > 0.97
@@ -372,6 +373,30 @@ def test_baselines_balance_and_track_a_still_target(system: CartPole, test_state
 def test_baselines_are_the_documented_controllers(system: CartPole) -> None:
     base = system.baselines()
     assert isinstance(base["lqr"], LQRTracking) and isinstance(base["lqr_smc"], LQRSlidingMode)
+    assert isinstance(base["lqr_pos"], PositionLQR)
+    # lqr_pos ignores the target's velocity: flipping it changes nothing.
+    s = torch.tensor([[0.3, 0.5, 0.05, -0.2, 0.0, 1.0, 0.4, 0.0]], dtype=F64)
+    flipped = s.clone()
+    flipped[:, 5] = -1.0
+    forces = [base["lqr_pos"].act(x, system.observe_defender(x), 0, None)[0] for x in (s, flipped)]
+    assert forces[0].item() == forces[1].item() != 0.0
+
+
+def test_the_target_velocity_filter_smooths_flips_and_keeps_a_steady_target(system: CartPole, test_states) -> None:
+    plain = LQRSlidingMode(system, **SMC_TUNED)
+    filtered = LQRSlidingMode(system, **{**SMC_TUNED, "v_filter": 0.15})
+    flips = _RandomBang(system, 3)
+    spread = {}
+    for name, ctrl in (("plain", plain), ("filtered", filtered)):
+        run = rollout(system, ctrl, flips, test_states[:64], 60)
+        spread[name] = run.u_a.diff(dim=1).abs().mean()
+    assert spread["filtered"] < 0.8 * spread["plain"]
+    # A steady target: the filter has settled, both laws act alike.
+    still = system.scripted_environments()["still"]
+    a, b = (rollout(system, c, still, test_states[:64], 100).states for c in (plain, filtered))
+    torch.testing.assert_close(a, b)
+    with pytest.raises(ValueError, match="v_filter >= 0"):
+        LQRSlidingMode(system, v_filter=-0.1)
 
 
 @pytest.mark.parametrize("name", [*target_profiles(CartPole()), "runaway"])
@@ -488,7 +513,7 @@ def test_viable_states_are_kept_by_the_witness_against_everything(speed: float) 
     viable = codes == Verdict.VIABLE
     assert viable.sum() > 500  # the proof is not vacuous at these speeds
     states = initial[viable][:200]
-    witness = LinearWitness(system)
+    witness = PositionLQR(system)
     envs = [*system.scripted_environments().values(), _RandomBang(system, 1), _RandomBang(system, 2),
             *(_Constant(mu, u) for mu in (0.0, system.params.mu_max) for u in (speed, -speed))]
     for env in envs:
