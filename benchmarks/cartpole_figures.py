@@ -9,7 +9,9 @@
   (``scenarios/defender-1.csv`` of the run's report), with what the baseline does from that
   state against the same attacker actions replayed open loop.
 * ``baseline_attacked.png``: the same the other way round: the attacker's first scenario against
-  the baseline (``scenarios/lqr_smc-1.csv``), the defender replayed on its actions.
+  the baseline (``scenarios/lqr_smc-1.csv``), the defender replayed on its actions;
+  ``lqr_pos_attacked.png`` the same against ``lqr_pos``, the baseline that ignores the target's
+  velocity.
 
 It also evaluates the run (as ``adveval``: the attacker adapted to each controller) and prints
 the markdown tables of docs/results.md: the satisfied fraction per requirement and of both
@@ -143,6 +145,8 @@ def main() -> None:
                      args.out / "worst_scenario.png")
     _scenario_figure(system, spec, args.run_dir, BASELINE, "defender", defender,
                      args.out / "baseline_attacked.png")
+    _scenario_figure(system, spec, args.run_dir, "lqr_pos", "defender", defender,
+                     args.out / "lqr_pos_attacked.png")
 
 
 def _scenario_figure(system, spec, run_dir: Path, name: str, other: str, controller, path: Path) -> None:
