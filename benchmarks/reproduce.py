@@ -18,7 +18,7 @@ section from the previous write (:class:`Previous`), so one plugin's study can b
         [--reevaluate]
 
 ``--reevaluate`` evaluates the complete studies' runs again with this code (``adveval``, in
-place) and rebuilds their tables: for a change of the evaluation that leaves training
+place, as many runs at once as the study ran trials) and rebuilds their tables: for a change of the evaluation that leaves training
 bit-identical.
 """
 
