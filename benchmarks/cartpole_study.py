@@ -110,19 +110,23 @@ def satisfied(system: CartPole, states: torch.Tensor) -> torch.Tensor:
     return ((sig["theta"].abs() < THETA_REQ) & (sig["dist"].abs() < DIST_REQ)).all(dim=1)
 
 
-def score(system: CartPole, rows: list[dict], initial: torch.Tensor, cases) -> torch.Tensor:
-    """``[len(rows), len(cases)]`` satisfied fractions, one batched rollout per case."""
-    n, m = initial.shape[0], len(rows)
-    bank = GainBank(system, rows, n)
-    out = torch.zeros(m, len(cases), dtype=torch.float64)
-    big = initial.repeat(m, 1)
-    for j, (_, half, mu, sign) in enumerate(cases):
-        env = Square(system, torch.full((m * n,), min(half, 1e9), dtype=torch.float64),
-                     torch.full((m * n,), mu, dtype=torch.float64), torch.full((m * n,), sign, dtype=torch.float64))
+def case_satisfied(system: CartPole, controller: Controller, initial: torch.Tensor, cases) -> torch.Tensor:
+    """``[len(initial), len(cases)]``: both requirements kept per state and case, one batched
+    rollout per case."""
+    n = initial.shape[0]
+    out = []
+    for _, half, mu, sign in cases:
+        env = Square(system, *(torch.full((n,), v, dtype=torch.float64) for v in (min(half, 1e9), mu, sign)))
         with torch.no_grad():
-            run = rollout(system, bank, env, big, STEPS)
-        out[:, j] = satisfied(system, run.states).double().reshape(m, n).mean(1)
-    return out
+            out.append(satisfied(system, rollout(system, controller, env, initial, STEPS).states))
+    return torch.stack(out, dim=1)
+
+
+def score(system: CartPole, rows: list[dict], initial: torch.Tensor, cases) -> torch.Tensor:
+    """``[len(rows), len(cases)]`` satisfied fractions (every tuning in one batch per case)."""
+    n, m = initial.shape[0], len(rows)
+    flags = case_satisfied(system, GainBank(system, rows, n), initial.repeat(m, 1), cases)
+    return flags.double().reshape(m, n, len(cases)).mean(1)
 
 
 def lqr_grid() -> list[dict]:
@@ -188,12 +192,7 @@ def robust_study(initial: torch.Tensor, controllers: dict[str, Controller], step
     print(f"| controller | 16 cases: mean | worst | scripted: falsified states | searched: falsified (angle / distance) of {n} |")
     print("|---|---:|---:|---|---:|")
     for label, controller in controllers.items():
-        cases = []
-        for _, half, mu, sign in tune_cases():
-            env = Square(system, *(torch.full((n,), v, dtype=torch.float64) for v in (min(half, 1e9), mu, sign)))
-            with torch.no_grad():
-                cases.append(satisfied(system, rollout(system, controller, env, initial, STEPS).states).double().mean())
-        cases_t = torch.stack(cases)
+        cases_t = case_satisfied(system, controller, initial, tune_cases()).double().mean(0)
         broken = {}
         for name, env in scripted.items():
             scores, run = _run_pair(system, spec, controller, env, initial, cfg.H_test, seed, 1, name, certified)
@@ -213,7 +212,13 @@ def robust_controllers(system: CartPole, filters: list[float], weights: list[str
     out: dict[str, Controller] = {
         f"`lqr_smc`, `v_filter={tau:g}`": LQRSlidingMode(system, **{**SMC_TUNED, "v_filter": tau}) for tau in filters}
     for w in weights:
-        *q, r = (float(x) for x in w.split(","))
+        try:
+            *q, r = (float(x) for x in w.split(","))
+        except ValueError:
+            q, r = [], 0.0
+        if len(q) != 4 or not r > 0:
+            print(f"cartpole_study.py: --weights {w!r}: expected q_x,q_v,q_theta,q_omega,r (r > 0)", file=sys.stderr)
+            raise SystemExit(2)
         out[f"position-only LQR, `Q = diag({', '.join(f'{x:g}' for x in q)})`, `R = {r:g}`"] = (
             PositionLQR(system, tuple(q), r))
     return out
