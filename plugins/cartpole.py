@@ -485,13 +485,12 @@ class CartPole(System):
         # angle from 0.991 of the states against it (lqr_smc: 1.000); docs/cartpole.md.
         "scripted_envs": ("still", "reversals", "reversals_free", "runaway"), "attackers": 2,
         "attacker_bias_spread": 2.0, "violation_weight": 100.0,
-        # Windows count as violated 15 mrad short of 0.2 rad and 20 cm short of 2 m (0.01 and
-        # 0.0067 normalised): on the bounds themselves the defender lost 1-6 states to the
+        # Windows count as violated 15 mrad short of 0.2 rad and 15 cm short of 2 m (0.01 and
+        # 0.005 normalised): on the bounds themselves the defender lost 1-6 states to the
         # scripted reversals, each a few mrad past 0.2 rad in the first 0.2 s, where lqr_smc
         # kept 4-7 mrad of room; with 6 cm of distance room (0.002) the attacker's search broke
-        # the seed-0 defender's distance on 130 states, with 15 cm on 16, and with 15 cm the
-        # distance tied lqr_pos (20 cm moved seed 1 above it); docs/cartpole.md.
-        "violation_margins": ("angle=0.01", "distance=0.0067"),
+        # the seed-0 defender's distance on 130 states, with 15 cm on 16; docs/cartpole.md.
+        "violation_margins": ("angle=0.01", "distance=0.005"),
         "scripted_mix": 0.25, "scripted_mix_envs": ("still", "reversals_free"),
         # The attacker's adaptation before evaluation: on the test horizon (a falsifier adapted
         # on 100 steps never played steps 100-200), at 4x the training rate and batch (a few
