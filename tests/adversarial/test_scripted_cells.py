@@ -2,21 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 from adversarial.cli import train_main
 from tests.adversarial.conftest import FAST
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.conftest import load_benchmark
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("scripted_cells", ROOT / "benchmarks" / "scripted_cells.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("scripted_cells")
 
 
 def test_scripted_cells_are_adveval_s(registered_toy, tmp_path, capsys):
