@@ -52,6 +52,7 @@ controller fails, come only after every state that some other controller saves.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,7 +74,7 @@ from adversarial.refinement import refine
 from adversarial.rollout import Rollout, rollout
 from adversarial.system import Controller, Environment, System, Verdict, certified_names
 
-__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "satisfied"]
+__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "mcnemar_p", "satisfied"]
 
 DEFENDER, ATTACKER = "defender", "attacker"
 
@@ -190,6 +191,66 @@ class Evaluation:
                         "best_scripted": best, "scripted": scripted.get(best, 0.0),
                         "at_least_as_strong": own_rate >= scripted.get(best, 0.0)})
         return out
+
+
+    def paired(self) -> list[dict[str, Any]]:
+        """The defender against each baseline, state by state, per environment and requirement.
+
+        A satisfied fraction tells how many states each controller keeps, not whether they
+        keep the same ones: a difference of a few states out of a thousand may be a few
+        states each loses that the other keeps. Per (baseline, environment, requirement) and
+        test set (``"all"``, and ``"not lost"`` when some state is certified lost): how many
+        states only the defender satisfies (``defender_only``), how many only the baseline
+        (``baseline_only``), and the exact two-sided McNemar p-value of that split
+        (:func:`mcnemar_p`): small when the difference is more than a coin would give on
+        those discordant states. Against the attacker each controller faces its own adapted
+        attacker, so that row compares the worst case found per controller.
+
+        Example:
+            >>> keep, lose = np.array([0.1, 0.1, 0.1]), np.array([-0.1, 0.1, 0.1])
+            >>> ev = Evaluation(rows=[], certification={}, codes=np.zeros(3), falsification=[],
+            ...                 scenarios=[], time=np.zeros(1), initial=None,
+            ...                 controllers=["defender", "pd"], environments=["brake"],
+            ...                 pairs={("defender", "brake"): PairResult("defender", "brake", {"r": keep}, keep),
+            ...                        ("pd", "brake"): PairResult("pd", "brake", {"r": lose}, lose)})
+            >>> row = ev.paired()[0]
+            >>> row["defender_only"], row["baseline_only"], row["p_value"]
+            (1, 0, 1.0)
+        """
+        if DEFENDER not in self.controllers:
+            return []
+        sets = {"all": np.ones(len(self.codes), dtype=bool)}
+        lost = np.asarray(self.codes) == Verdict.LOST
+        if lost.any() and (~lost).any():
+            sets["not lost"] = ~lost
+        out = []
+        for base in (c for c in self.controllers if c != DEFENDER):
+            for env in self.environments:
+                ours, theirs = self.pairs[DEFENDER, env], self.pairs[base, env]
+                for req, rho in ours.robustness.items():
+                    mine, other = satisfied(rho), satisfied(theirs.robustness[req])
+                    for test_set, mask in sets.items():
+                        a = int((mine & ~other & mask).sum())
+                        b = int((other & ~mine & mask).sum())
+                        out.append({"baseline": base, "environment": env, "test_set": test_set,
+                                    "requirement": req, "defender_only": a, "baseline_only": b,
+                                    "p_value": mcnemar_p(a, b)})
+        return out
+
+
+def mcnemar_p(a: int, b: int) -> float:
+    """Exact two-sided McNemar p-value of ``a`` against ``b`` discordant pairs (a binomial test
+    of ``min(a, b)`` successes in ``a + b`` fair coin flips); 1 without discordant pairs.
+
+    Example:
+        >>> mcnemar_p(0, 3), mcnemar_p(1, 1), round(mcnemar_p(0, 10), 4)
+        (0.25, 1.0, 0.002)
+    """
+    n = a + b
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(a, b) + 1)) / 2.0**n
+    return min(1.0, 2 * tail)
 
 
 def satisfied(rho: np.ndarray) -> np.ndarray:

@@ -302,6 +302,8 @@ def _markdown(report: Mapping[str, Any]) -> str:
             stages = "" if not refined else "".join(
                 " - |" if r.get(k) is None else f" {r[k]:.3f} |" for k in ("own", "network"))
             out.append(f"| {r['controller']} | {r['attacker']:.3f} |{stages} {scripted} | {verdict} |")
+    if report.get("paired"):
+        out += _paired_markdown(report["paired"])
     if report["falsification"]:
         out += ["", "## Falsification on lost states", "",
                 "Share of the lost test states in which the environment violates a requirement "
@@ -331,6 +333,50 @@ def _markdown(report: Mapping[str, Any]) -> str:
                        f"{s.get('why', '')} | {other} | {s['file']} |")
     out += ["", "## Plots", ""] + [f"![{p}]({p})" for p in report["plots"]]
     return "\n".join(out) + "\n"
+
+
+def paired_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
+    """Per (requirement, test set), baselines x environments -> ``+a -b`` (states only the
+    defender keeps, states only the baseline keeps), ``*`` where the exact McNemar p-value is
+    below 0.05, as ``(title, header, body)``.
+
+    Example:
+        >>> rows = [{"baseline": "pid", "environment": "push", "test_set": "all",
+        ...          "requirement": "p", "defender_only": 4, "baseline_only": 1, "p_value": 0.375}]
+        >>> paired_tables({"paired": rows})
+        [("p: states only the defender keeps / only the baseline keeps, test set 'all'", ['baseline', 'push'], [['pid', '+4 -1']])]
+    """
+    rows = report.get("paired") or []
+    envs = list(dict.fromkeys(r["environment"] for r in rows))
+    bases = list(dict.fromkeys(r["baseline"] for r in rows))
+    cell = {(r["requirement"], r["test_set"], r["baseline"], r["environment"]): r for r in rows}
+    tables = []
+    for req, test_set in dict.fromkeys((r["requirement"], r["test_set"]) for r in rows):
+        title = f"{req}: states only the defender keeps / only the baseline keeps, test set '{test_set}'"
+        body = []
+        for b in bases:
+            line = [b]
+            for e in envs:
+                r = cell.get((req, test_set, b, e))
+                line.append("-" if r is None else f"+{r['defender_only']} -{r['baseline_only']}"
+                            + (" *" if r["p_value"] < 0.05 else ""))
+            body.append(line)
+        tables.append((title, ["baseline", *envs], body))
+    return tables
+
+
+def _paired_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    out = ["", "## The defender against each baseline, state by state", "",
+           "Per environment and requirement: `+a` states the defender satisfies and the baseline "
+           "violates, `-b` the reverse; `*` where the exact two-sided McNemar test finds the split "
+           "unlikely for a fair coin (p < 0.05). Satisfied fractions differ by `(a - b) / N`; a few "
+           "states either way with no `*` is a difference the test set cannot tell from chance. "
+           "Against the attacker each controller meets its own adapted attacker.", ""]
+    for title, header, body in paired_tables({"paired": rows}):
+        out += [f"**{title}**", "", "| " + " | ".join(header) + " |",
+                "|---|" + "---:|" * (len(header) - 1)]
+        out += ["| " + " | ".join(row) + " |" for row in body] + [""]
+    return out[:-1]
 
 
 def _covered(names: Any) -> str:
@@ -394,6 +440,7 @@ def write_report(
         "reported_requirements": list(ev.reported),
         "falsification": ev.falsification,
         "attacker_strength": ev.attacker_strength(),
+        "paired": ev.paired(),
         "scenarios": scenarios,
         "scenario_spec": SCENARIO_SPEC if scenarios and ev.spec is not None else None,
         "plots": [str(p.relative_to(run_dir)) for p in plot_files],

@@ -179,6 +179,7 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
     if changed:
         title += f" (changed: {', '.join(changed)})"
     lines = [markdown(result, title, level=3), ""]
+    lines += paired_section(out)
     per_it = result["train_seconds"]["mean"] / iterations if iterations else float("nan")
     paper = PAPER_ITERATIONS.get(plugin)
     lines += [f"Training: {iterations} iterations, {cell(result['train_seconds'], 1)} s per run "
@@ -212,6 +213,56 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
                 lines += [f"(`{script}` failed on this run; its figures are missing)", ""]
             else:
                 atomic_write_text(figures / folder / SOURCE, _source(run / "report.json"))
+    return lines
+
+
+def paired_section(out: Path) -> list[str]:
+    """Per requirement, environments x seeds: the defender against that cell's best baseline
+    (highest mean satisfied fraction over the seeds), state by state (each report's ``paired``
+    rows: ``+a -b``, ``*`` where the exact McNemar p < 0.05). Empty where a report predates them."""
+    reports = {}
+    for config in sorted(out.glob("trials/*/config.json")):
+        path = config.parent / "report.json"
+        if not path.is_file():
+            continue
+        report = json.loads(path.read_text())
+        if not report.get("paired"):
+            return []
+        reports[json.loads(config.read_text())["seed"]] = report
+    if not reports:
+        return []
+    seeds = sorted(reports)
+    sets = {r["test_set"] for r in reports[seeds[0]]["paired"]}
+    test_set = "not lost" if "not lost" in sets else "all"
+    frac: dict[tuple, list[float]] = {}
+    split: dict[tuple, str] = {}
+    for seed, report in reports.items():
+        for r in report["evaluation"]:
+            if r["test_set"] == test_set:
+                frac.setdefault((r["requirement"], r["environment"], r["controller"]), []).append(
+                    r["satisfied_fraction"])
+        for r in report["paired"]:
+            if r["test_set"] == test_set:
+                split[r["requirement"], r["environment"], r["baseline"], seed] = (
+                    f"+{r['defender_only']} -{r['baseline_only']}" + (" *" if r["p_value"] < 0.05 else ""))
+    first = reports[seeds[0]]["paired"]
+    lines = [f"State by state (test set '{test_set}'): per environment, the defender against that "
+             "cell's best baseline (highest mean satisfied fraction over the seeds); `+a -b`: "
+             "states only the defender keeps, states only the baseline keeps; `*`: the exact "
+             "McNemar test puts the split below p = 0.05 (no `*`: a difference the test states "
+             "cannot tell from chance).", ""]
+    for req in dict.fromkeys(r["requirement"] for r in first):
+        lines += [f"| {req} | best baseline | " + " | ".join(f"seed {k}" for k in seeds) + " |",
+                  "|---|---|" + "---:|" * len(seeds)]
+        for env in dict.fromkeys(r["environment"] for r in first):
+            bases = {b: sum(v) / len(v) for (q, e, b), v in frac.items()
+                     if q == req and e == env and b != "defender"}
+            if not bases:
+                continue
+            best = max(bases, key=bases.__getitem__)
+            lines.append(f"| {env} | {best} | "
+                         + " | ".join(split.get((req, env, best, k), "-") for k in seeds) + " |")
+        lines.append("")
     return lines
 
 

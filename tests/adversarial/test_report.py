@@ -134,3 +134,38 @@ def test_a_weaker_attacker_is_flagged():
                     "certification": {"viable": 0, "lost": 0, "undetermined": 3}, "falsification": [],
                     "attacker_strength": [row], "scenarios": [], "plots": []})
     assert "| pd | 0.333 | runaway 0.667 | **weaker** |" in md
+
+
+def test_paired_counts_agree_with_the_satisfied_fractions(report_dir):
+    """The state-by-state split of each (baseline, environment, requirement) accounts exactly for
+    the two satisfied fractions' difference, and the report shows it."""
+    report = json.loads((report_dir / "report.json").read_text())
+    frac = {(r["controller"], r["environment"], r["requirement"]): r["satisfied_fraction"]
+            for r in report["evaluation"] if r["test_set"] == "all"}
+    n = report["attacker_strength"][0]["states"]
+    rows = [r for r in report["paired"] if r["test_set"] == "all"]
+    assert {(r["baseline"], r["environment"], r["requirement"]) for r in rows} == {
+        k for k in frac if k[0] != "defender"}
+    for r in rows:
+        gap = frac["defender", r["environment"], r["requirement"]] - frac[r["baseline"], r["environment"], r["requirement"]]
+        assert gap * n == pytest.approx(r["defender_only"] - r["baseline_only"], abs=1e-6)
+        assert 0 < r["p_value"] <= 1
+    md = (report_dir / "report.md").read_text()
+    assert "## The defender against each baseline, state by state" in md
+    assert "**position: states only the defender keeps / only the baseline keeps, test set 'all'**" in md
+
+
+@pytest.mark.parametrize("a, b", [(0, 0), (0, 1), (0, 3), (2, 5), (7, 7), (1, 20), (40, 25)])
+def test_mcnemar_p_is_the_exact_binomial_test(a, b):
+    from math import comb
+
+    from adversarial.evaluation import mcnemar_p
+
+    n = a + b
+    # Two-sided by the doubling rule, from the binomial probabilities themselves.
+    expected = 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, k) for k in range(0, min(a, b) + 1)) * 0.5**n)
+    assert mcnemar_p(a, b) == pytest.approx(expected, rel=1e-12)
+    assert mcnemar_p(a, b) == mcnemar_p(b, a)
+    if n:
+        scipy = pytest.importorskip("scipy.stats")
+        assert mcnemar_p(a, b) == pytest.approx(scipy.binomtest(min(a, b), n, 0.5).pvalue, rel=1e-9)
