@@ -192,14 +192,13 @@ class Evaluation:
                         "at_least_as_strong": own_rate >= scripted.get(best, 0.0)})
         return out
 
-
     def paired(self) -> list[dict[str, Any]]:
         """The defender against each baseline, state by state, per environment and requirement.
 
         A satisfied fraction tells how many states each controller keeps, not whether they
         keep the same ones: a difference of a few states out of a thousand may be a few
         states each loses that the other keeps. Per (baseline, environment, requirement) and
-        test set (``"all"``, and ``"not lost"`` when some state is certified lost): how many
+        test set (``"all"`` and, where the rows have it, ``"not lost"``): how many
         states only the defender satisfies (``defender_only``), how many only the baseline
         (``baseline_only``), and the exact two-sided McNemar p-value of that split
         (:func:`mcnemar_p`): small when the difference is more than a coin would give on
@@ -219,10 +218,7 @@ class Evaluation:
         """
         if DEFENDER not in self.controllers:
             return []
-        sets = {"all": np.ones(len(self.codes), dtype=bool)}
-        lost = np.asarray(self.codes) == Verdict.LOST
-        if lost.any() and (~lost).any():
-            sets["not lost"] = ~lost
+        sets = {k: v for k, v in _test_sets(np.asarray(self.codes)).items() if k in ("all", "not lost")}
         out = []
         for base in (c for c in self.controllers if c != DEFENDER):
             for env in self.environments:
@@ -380,6 +376,18 @@ def _rank_scenarios(pairs: dict[tuple[str, str], PairResult], controllers: list[
     return out
 
 
+def _test_sets(codes: np.ndarray) -> dict[str, np.ndarray]:
+    """The test sets of the module docstring, as masks over the certification ``codes``."""
+    sets = {"all": np.ones(len(codes), dtype=bool)}
+    if (codes != Verdict.UNDETERMINED).any():
+        for name, code in (("viable", Verdict.VIABLE), ("lost", Verdict.LOST)):
+            if (codes == code).any():
+                sets[name] = codes == code
+        if (codes == Verdict.LOST).any() and (codes == Verdict.UNDETERMINED).any():
+            sets["not lost"] = codes != Verdict.LOST
+    return sets
+
+
 def _float64(module: torch.nn.Module) -> Any:
     return copy.deepcopy(module).to(torch.float64)
 
@@ -421,13 +429,7 @@ def evaluate(
     initial = system.sample_initial(config.n_test, gen, "test", torch.float64).to(device)
     with torch.no_grad():
         codes = system.certify(initial, config.H_test).cpu().numpy()
-    sets = {"all": np.ones(len(codes), dtype=bool)}
-    if (codes != Verdict.UNDETERMINED).any():
-        for name, code in (("viable", Verdict.VIABLE), ("lost", Verdict.LOST)):
-            if (codes == code).any():
-                sets[name] = codes == code
-        if (codes == Verdict.LOST).any() and (codes == Verdict.UNDETERMINED).any():
-            sets["not lost"] = codes != Verdict.LOST
+    sets = _test_sets(codes)
     certification = {"viable": int((codes == Verdict.VIABLE).sum()), "lost": int((codes == Verdict.LOST).sum()),
                      "undetermined": int((codes == Verdict.UNDETERMINED).sum())}
 
