@@ -74,9 +74,11 @@ from adversarial.refinement import refine
 from adversarial.rollout import Rollout, rollout
 from adversarial.system import Controller, Environment, System, Verdict, certified_names
 
-__all__ = ["ATTACKER", "DEFENDER", "Evaluation", "PairResult", "evaluate", "mcnemar_p", "satisfied"]
+__all__ = ["ATTACKER", "DEFENDER", "EVERY_REQUIREMENT", "Evaluation", "PairResult", "evaluate", "mcnemar_p", "satisfied"]
 
 DEFENDER, ATTACKER = "defender", "attacker"
+# The requirement name of :meth:`Evaluation.paired`'s joint rows (a spec name cannot hold spaces).
+EVERY_REQUIREMENT = "every requirement"
 
 
 @dataclass(frozen=True)
@@ -203,7 +205,10 @@ class Evaluation:
         (``baseline_only``), and the exact two-sided McNemar p-value of that split
         (:func:`mcnemar_p`): small when the difference is more than a coin would give on
         those discordant states. Against the attacker each controller faces its own adapted
-        attacker, so that row compares the worst case found per controller.
+        attacker, so that row compares the worst case found per controller. The requirement
+        :data:`EVERY_REQUIREMENT` is the joint verdict (no certified requirement violated, as
+        :meth:`falsified` counts), where a baseline that keeps one requirement by losing the
+        other counts as losing the state.
 
         Example:
             >>> keep, lose = np.array([0.1, 0.1, 0.1]), np.array([-0.1, 0.1, 0.1])
@@ -223,8 +228,11 @@ class Evaluation:
         for base in (c for c in self.controllers if c != DEFENDER):
             for env in self.environments:
                 ours, theirs = self.pairs[DEFENDER, env], self.pairs[base, env]
-                for req, rho in ours.robustness.items():
-                    mine, other = satisfied(rho), satisfied(theirs.robustness[req])
+                kept = {req: (satisfied(rho), satisfied(theirs.robustness[req]))
+                        for req, rho in ours.robustness.items()}
+                # A baseline may keep one requirement by giving up another: the joint verdict.
+                kept[EVERY_REQUIREMENT] = (~self.falsified(DEFENDER, env), ~self.falsified(base, env))
+                for req, (mine, other) in kept.items():
                     for test_set, mask in sets.items():
                         a = int((mine & ~other & mask).sum())
                         b = int((other & ~mine & mask).sum())

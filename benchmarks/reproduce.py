@@ -217,9 +217,11 @@ def plugin_section(plugin: str, out: Path, wall: float, args: argparse.Namespace
 
 
 def paired_section(out: Path) -> list[str]:
-    """Per requirement, environments x seeds: the defender against that cell's best baseline
-    (highest mean satisfied fraction over the seeds), state by state (each report's ``paired``
-    rows: ``+a -b``, ``*`` where the exact McNemar p < 0.05). Empty where a report predates them."""
+    """Per requirement (and the joint verdict), environments x seeds: the defender against that
+    cell's best baseline, state by state (each report's ``paired`` rows: ``+a -b``, ``*`` where
+    the exact McNemar p < 0.05). The best baseline keeps the most states over the seeds: the
+    largest mean ``b - a``, since the defender's own count is the same against every baseline.
+    Empty where a report predates the paired rows."""
     reports = {}
     for config in sorted(out.glob("trials/*/config.json")):
         path = config.parent / "report.json"
@@ -234,31 +236,27 @@ def paired_section(out: Path) -> list[str]:
     seeds = sorted(reports)
     sets = {r["test_set"] for r in reports[seeds[0]]["paired"]}
     test_set = "not lost" if "not lost" in sets else "all"
-    frac: dict[tuple, list[float]] = {}
+    margin: dict[tuple, int] = {}
     split: dict[tuple, str] = {}
     for seed, report in reports.items():
-        for r in report["evaluation"]:
-            if r["test_set"] == test_set:
-                frac.setdefault((r["requirement"], r["environment"], r["controller"]), []).append(
-                    r["satisfied_fraction"])
         for r in report["paired"]:
-            if r["test_set"] == test_set:
-                split[r["requirement"], r["environment"], r["baseline"], seed] = (
-                    f"+{r['defender_only']} -{r['baseline_only']}" + (" *" if r["p_value"] < 0.05 else ""))
-    first = reports[seeds[0]]["paired"]
+            if r["test_set"] != test_set:
+                continue
+            key = (r["requirement"], r["environment"], r["baseline"])
+            margin[key] = margin.get(key, 0) + r["baseline_only"] - r["defender_only"]
+            split[key + (seed,)] = (f"+{r['defender_only']} -{r['baseline_only']}"
+                                    + (" *" if r["p_value"] < 0.05 else ""))
     lines = [f"State by state (test set '{test_set}'): per environment, the defender against that "
-             "cell's best baseline (highest mean satisfied fraction over the seeds); `+a -b`: "
+             "cell's best baseline (the one keeping the most states over the seeds); `+a -b`: "
              "states only the defender keeps, states only the baseline keeps; `*`: the exact "
              "McNemar test puts the split below p = 0.05 (no `*`: a difference the test states "
-             "cannot tell from chance).", ""]
-    for req in dict.fromkeys(r["requirement"] for r in first):
+             "cannot tell from chance). *every requirement*: the joint verdict, where a baseline "
+             "that keeps one requirement by losing another loses the state.", ""]
+    for req in dict.fromkeys(k[0] for k in margin):
         lines += [f"| {req} | best baseline | " + " | ".join(f"seed {k}" for k in seeds) + " |",
                   "|---|---|" + "---:|" * len(seeds)]
-        for env in dict.fromkeys(r["environment"] for r in first):
-            bases = {b: sum(v) / len(v) for (q, e, b), v in frac.items()
-                     if q == req and e == env and b != "defender"}
-            if not bases:
-                continue
+        for env in dict.fromkeys(k[1] for k in margin if k[0] == req):
+            bases = {k[2]: v for k, v in margin.items() if k[:2] == (req, env)}
             best = max(bases, key=bases.__getitem__)
             lines.append(f"| {env} | {best} | "
                          + " | ".join(split.get((req, env, best, k), "-") for k in seeds) + " |")

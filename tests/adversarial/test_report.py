@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from adversarial.evaluation import evaluate
+from adversarial.evaluation import EVERY_REQUIREMENT, evaluate
 from adversarial.report import write_report
 from adversarial.training import METRICS, Trainer
 
@@ -144,12 +144,20 @@ def test_paired_counts_agree_with_the_satisfied_fractions(report_dir):
             for r in report["evaluation"] if r["test_set"] == "all"}
     n = report["attacker_strength"][0]["states"]
     rows = [r for r in report["paired"] if r["test_set"] == "all"]
+    joint = [r for r in rows if r["requirement"] == EVERY_REQUIREMENT]
+    rows = [r for r in rows if r["requirement"] != EVERY_REQUIREMENT]
     assert {(r["baseline"], r["environment"], r["requirement"]) for r in rows} == {
         k for k in frac if k[0] != "defender"}
     for r in rows:
         gap = frac["defender", r["environment"], r["requirement"]] - frac[r["baseline"], r["environment"], r["requirement"]]
         assert gap * n == pytest.approx(r["defender_only"] - r["baseline_only"], abs=1e-6)
         assert 0 < r["p_value"] <= 1
+    # The joint verdict against the attacker: the falsified shares of the attacker's strength.
+    rate = {r["controller"]: r["attacker"] for r in report["attacker_strength"]}
+    (r,) = [r for r in joint if r["environment"] == "attacker"]
+    assert (rate[r["baseline"]] - rate["defender"]) * n == pytest.approx(
+        r["defender_only"] - r["baseline_only"], abs=1e-6)
+    assert {r["environment"] for r in joint} == {e for _, e, _ in frac}
     md = (report_dir / "report.md").read_text()
     assert "## The defender against each baseline, state by state" in md
     assert "**position: states only the defender keeps / only the baseline keeps, test set 'all'**" in md

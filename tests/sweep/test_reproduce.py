@@ -118,25 +118,22 @@ def test_a_plugin_without_a_study_keeps_its_previous_section(tmp_path):
     assert none == [] and done == ["beta"]
 
 
-def _paired_run(root, seed, base_fracs, split):
+def _paired_run(root, seed, split):
     import json
 
     run = root / "trials" / f"t{seed}"
     run.mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"seed": seed}))
-    evaluation = [{"controller": c, "environment": "runaway", "test_set": "all",
-                   "requirement": "distance", "satisfied_fraction": f}
-                  for c, f in {"defender": 0.98, **base_fracs}.items()]
     paired = [{"baseline": b, "environment": "runaway", "test_set": "all", "requirement": "distance",
                "defender_only": a, "baseline_only": n, "p_value": p} for b, (a, n, p) in split.items()]
-    (run / "report.json").write_text(json.dumps({"evaluation": evaluation, "paired": paired}))
+    (run / "report.json").write_text(json.dumps({"evaluation": [], "paired": paired}))
 
 
 def test_paired_section_takes_each_cells_best_baseline_and_marks_significant_splits(tmp_path):
     r = _reproduce()
-    # pid is better on average over the seeds (0.985 vs 0.975), though not on seed 1.
-    _paired_run(tmp_path, 0, {"pid": 0.99, "lqr": 0.97}, {"pid": (1, 11, 0.006), "lqr": (9, 0, 0.004)})
-    _paired_run(tmp_path, 1, {"pid": 0.98, "lqr": 0.98}, {"pid": (2, 2, 1.0), "lqr": (3, 3, 1.0)})
+    # pid keeps more states than lqr over the seeds (net 10 vs -9), though not on seed 1.
+    _paired_run(tmp_path, 0, {"pid": (1, 11, 0.006), "lqr": (9, 0, 0.004)})
+    _paired_run(tmp_path, 1, {"pid": (2, 2, 1.0), "lqr": (3, 3, 1.0)})
     lines = r.paired_section(tmp_path)
     assert "| distance | best baseline | seed 0 | seed 1 |" in lines
     assert "| runaway | pid | +1 -11 * | +2 -2 |" in lines
