@@ -208,7 +208,7 @@ class Evaluation:
         attacker, so that row compares the worst case found per controller. The requirement
         :data:`EVERY_REQUIREMENT` is the joint verdict (no certified requirement violated, as
         :meth:`falsified` counts), where a baseline that keeps one requirement by losing the
-        other counts as losing the state.
+        other counts as losing the state (only with two requirements or more).
 
         Example:
             >>> keep, lose = np.array([0.1, 0.1, 0.1]), np.array([-0.1, 0.1, 0.1])
@@ -230,8 +230,9 @@ class Evaluation:
                 ours, theirs = self.pairs[DEFENDER, env], self.pairs[base, env]
                 kept = {req: (satisfied(rho), satisfied(theirs.robustness[req]))
                         for req, rho in ours.robustness.items()}
-                # A baseline may keep one requirement by giving up another: the joint verdict.
-                kept[EVERY_REQUIREMENT] = (~self.falsified(DEFENDER, env), ~self.falsified(base, env))
+                if len(kept) > 1:
+                    # A baseline may keep one requirement by giving up another: the joint verdict.
+                    kept[EVERY_REQUIREMENT] = (~self.falsified(DEFENDER, env), ~self.falsified(base, env))
                 for req, (mine, other) in kept.items():
                     for test_set, mask in sets.items():
                         a = int((mine & ~other & mask).sum())
