@@ -267,10 +267,7 @@ def _markdown(report: Mapping[str, Any]) -> str:
             + (f"; {', '.join(report['reported_requirements'])} are reported by the plugin "
                "(never trained on)" if report.get("reported_requirements") else "")
             + "; then per environment (columns).", ""]
-    for title, header, body in worst_case_tables(report) + satisfaction_tables(report):
-        out += [f"**{title}**", "", "| " + " | ".join(header) + " |",
-                "|---|" + "---:|" * (len(header) - 1)]
-        out += ["| " + " | ".join(row) + " |" for row in body] + [""]
+    out += _markdown_tables(worst_case_tables(report) + satisfaction_tables(report))
     out += ["## Evaluation (every row)", "",
             "Robustness of G(requirement) over each whole test trajectory; satisfied means >= 0 "
             "(as `stl check`).", "",
@@ -335,6 +332,16 @@ def _markdown(report: Mapping[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
+def split_cell(row: Mapping[str, Any]) -> str:
+    """One paired row as ``+a -b``, with `` *`` where its McNemar p-value is below 0.05.
+
+    Example:
+        >>> split_cell({"defender_only": 9, "baseline_only": 0, "p_value": 0.004})
+        '+9 -0 *'
+    """
+    return f"+{row['defender_only']} -{row['baseline_only']}" + (" *" if row["p_value"] < 0.05 else "")
+
+
 def paired_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
     """Per (requirement, test set), baselines x environments -> ``+a -b`` (states only the
     defender keeps, states only the baseline keeps), ``*`` where the exact McNemar p-value is
@@ -358,8 +365,7 @@ def paired_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str], list[
             line = [b]
             for e in envs:
                 r = cell.get((req, test_set, b, e))
-                line.append("-" if r is None else f"+{r['defender_only']} -{r['baseline_only']}"
-                            + (" *" if r["p_value"] < 0.05 else ""))
+                line.append("-" if r is None else split_cell(r))
             body.append(line)
         tables.append((title, ["baseline", *envs], body))
     return tables
@@ -372,11 +378,17 @@ def _paired_markdown(rows: Sequence[Mapping[str, Any]]) -> list[str]:
            "unlikely for a fair coin (p < 0.05). Satisfied fractions differ by `(a - b) / N`; a few "
            "states either way with no `*` is a difference the test set cannot tell from chance. "
            "Against the attacker each controller meets its own adapted attacker.", ""]
-    for title, header, body in paired_tables({"paired": rows}):
+    return (out + _markdown_tables(paired_tables({"paired": rows})))[:-1]
+
+
+def _markdown_tables(tables: Sequence[tuple[str, list[str], list[list[str]]]]) -> list[str]:
+    """``(title, header, body)`` tables as markdown lines, each followed by a blank line."""
+    out: list[str] = []
+    for title, header, body in tables:
         out += [f"**{title}**", "", "| " + " | ".join(header) + " |",
                 "|---|" + "---:|" * (len(header) - 1)]
         out += ["| " + " | ".join(row) + " |" for row in body] + [""]
-    return out[:-1]
+    return out
 
 
 def _covered(names: Any) -> str:

@@ -222,6 +222,8 @@ def paired_section(out: Path) -> list[str]:
     the exact McNemar p < 0.05). The best baseline keeps the most states over the seeds: the
     largest mean ``b - a``, since the defender's own count is the same against every baseline.
     Empty where a report predates the paired rows."""
+    from adversarial.report import split_cell
+
     reports = {}
     for config in sorted(out.glob("trials/*/config.json")):
         path = config.parent / "report.json"
@@ -244,8 +246,7 @@ def paired_section(out: Path) -> list[str]:
                 continue
             key = (r["requirement"], r["environment"], r["baseline"])
             margin[key] = margin.get(key, 0) + r["baseline_only"] - r["defender_only"]
-            split[key + (seed,)] = (f"+{r['defender_only']} -{r['baseline_only']}"
-                                    + (" *" if r["p_value"] < 0.05 else ""))
+            split[key + (seed,)] = split_cell(r)
     lines = [f"State by state (test set '{test_set}'): per environment, the defender against that "
              "cell's best baseline (the one keeping the most states over the seeds); `+a -b`: "
              "states only the defender keeps, states only the baseline keeps; `*`: the exact "
