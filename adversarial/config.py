@@ -83,6 +83,10 @@ class TrainConfig:
 
     Networks:
         attacker_hidden, defender_hidden: hidden layer widths (LeakyReLU between layers).
+        defender_residual: the defender learns a residual on the system's classical law
+            (:meth:`adversarial.system.System.defender_prior`): its raw output is the prior's
+            plus the network's, whose last layer starts at zero, so the untrained defender is
+            the prior (residual policy learning). Needs a system that declares a prior.
         noise_dim: attacker noise dimension (``None``: the plugin's ``noise_dim``).
 
     Strategy knobs (beyond the paper):
@@ -185,6 +189,7 @@ class TrainConfig:
     temperature_final: float | None = None
     attacker_hidden: tuple[int, ...] = (10,)
     defender_hidden: tuple[int, ...] = (10, 10)
+    defender_residual: bool = False
     noise_dim: int | None = None
     attackers: int = 1
     defender_target: str = "worst"

@@ -26,6 +26,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from adversarial.errors import ConfigError
 from adversarial.system import Controller, Environment, System, squash_into
 
 __all__ = ["AttackerEnvironment", "AttackerPopulation", "Defender", "DefenderController",
@@ -122,6 +123,12 @@ class Defender(nn.Module):
         hidden: hidden widths.
         generator: CPU generator for the initial weights.
         dtype: parameter dtype.
+        residual: add the system's classical law (:meth:`System.defender_prior`) to the
+            network's raw output; the network's last layer then starts at zero, so the
+            untrained defender plays the prior.
+
+    Raises:
+        ConfigError: ``residual`` for a system that declares no prior.
     """
 
     def __init__(
@@ -131,6 +138,7 @@ class Defender(nn.Module):
         *,
         generator: torch.Generator | None = None,
         dtype: torch.dtype = torch.float32,
+        residual: bool = False,
     ) -> None:
         super().__init__()
         self.system = system
@@ -143,6 +151,14 @@ class Defender(nn.Module):
             1, n_obs // copies, hidden, n_act // copies,
             generator=_cpu_generator(generator), dtype=dtype,
         )
+        if residual and not system.has_defender_prior:
+            raise ConfigError(f"defender_residual: the {getattr(system, 'name', type(system).__name__)} "
+                              "system declares no defender_prior")
+        self.residual = bool(residual)
+        if self.residual:
+            with torch.no_grad():
+                for p in self.net.layers()[-1]:
+                    p.zero_()
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
         """``u_a [B, A]``, squashed into ``system.action_bounds(state, "defender")`` (the declared
@@ -152,6 +168,8 @@ class Defender(nn.Module):
         in_dim = first.shape[1]
         # Every agent's block is one row of the shared network: [B, K * in] -> [1, B * K, in].
         out = self.net(x.reshape(1, -1, in_dim)).reshape(obs.shape[0], -1)
+        if self.residual:
+            out = out + self.system.defender_prior(obs).to(out.dtype)
         return _squash(self.system, "defender", out, state)
 
 

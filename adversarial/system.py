@@ -401,6 +401,29 @@ class System(abc.ABC):
         """Scale attacker observations to order one for the network (default: identity)."""
         return obs
 
+    def defender_prior(self, obs: torch.Tensor) -> torch.Tensor:
+        """A classical law for a residual defender (``defender_residual = true``): raw actions
+        ``[B, A]`` for defender observations ``obs [B, Oa]`` (unnormalised).
+
+        *Raw* means before the squash into the action box (:func:`squash_into`): the defender
+        plays ``squash(prior(o) + net(o))``. For a box centred on zero, ``u / half_width`` is
+        the law ``u`` where the squash is linear, saturating smoothly at the edges. It must be
+        differentiable in ``obs`` or constant in it (the rollout backpropagates through it).
+        The default declares none: a residual defender on such a system is a configuration
+        error.
+
+        Example:
+            >>> class Lean(System):  # doctest: +SKIP
+            ...     def defender_prior(self, obs):
+            ...         return -(obs @ GAINS)[:, None] / FORCE_MAX
+        """
+        raise NotImplementedError(f"{type(self).__name__} declares no defender_prior")
+
+    @property
+    def has_defender_prior(self) -> bool:
+        """Whether the system overrides :meth:`defender_prior`."""
+        return type(self).defender_prior is not System.defender_prior
+
     # --- initial states -------------------------------------------------------------------
 
     @abc.abstractmethod

@@ -194,7 +194,8 @@ class Trainer:
         self.init_gen = torch.Generator().manual_seed(config.seed + 1)
         self.noise_gen = torch.Generator(device=self.device).manual_seed(config.seed + 2)
         self.defender = Defender(
-            system, config.defender_hidden, generator=self.init_gen, dtype=self.dtype
+            system, config.defender_hidden, generator=self.init_gen, dtype=self.dtype,
+            residual=config.defender_residual,
         ).to(self.device)
         self.attacker = AttackerPopulation(
             system, config.attackers, config.attacker_hidden, config.noise_dim,

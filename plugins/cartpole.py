@@ -514,6 +514,7 @@ class CartPole(System):
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
         super().__init__(params, dt=dt)
         p = self.params
+        self._prior_gain: torch.Tensor | None = None
         self.defender_action = ActionSpace(("force",), (-p.force_max,), (p.force_max,), ("N",))
         self.attacker_action = ActionSpace(("mu", "v_target"), (0.0, -p.target_speed),
                                            (p.mu_max, p.target_speed), ("N s/m", "m/s"))
@@ -553,6 +554,22 @@ class CartPole(System):
         """As the defender's, and ``mu`` as ``(mu - 0.5) / 0.5``."""
         shift, factor = _normalisation(6, obs.dtype, obs.device)
         return torch.addcmul(shift, obs, factor)
+
+    def defender_prior(self, obs: torch.Tensor) -> torch.Tensor:
+        """``lqr_pos``'s law in raw units, ``-k . obs / force_max`` ``[B, 1]`` (``defender_residual``).
+
+        The squash ``force_max tanh(raw)`` makes it the baseline's force where that is small
+        and saturates it smoothly towards the box's edges (the baseline clips).
+
+        Example:
+            >>> sys = CartPole()
+            >>> obs = torch.tensor([[0.0, 0.0, 0.01, 0.0, 0.0]], dtype=torch.float64)
+            >>> round(30 * sys.defender_prior(obs).item(), 3)  # lqr_pos: -k_theta * 0.01 N
+            1.394
+        """
+        if self._prior_gain is None:  # a DARE solve: once per system
+            self._prior_gain = torch.as_tensor(PositionLQR.gains(self, POS_Q, POS_R) / self.params.force_max)
+        return -(obs @ self._prior_gain.to(obs))[:, None]
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""

@@ -81,6 +81,7 @@ def test_config_file(registered_toy, tmp_path):
     (["--plugin", "toy", "--config", "no/such.toml"], ["config file not found"]),
     ([], ["give --plugin NAME"]),
     (["--resume", "no/such/run"], ["not a run directory"]),
+    (["--plugin", "toy", "--set", "defender_residual=true"], ["declares no defender_prior"]),
 ])
 def test_bad_input_exits_2(registered_toy, capsys, args, needles):
     assert train_main(["--no-progress", *args]) == 2

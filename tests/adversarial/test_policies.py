@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
+from adversarial.errors import ConfigError
 from adversarial.policies import AttackerPopulation, Defender, PopulationMLP
 from adversarial.system import ActionSpace, squash_into
+from tests.adversarial.toy import DoubleIntegrator
 
 
 def test_squash_keeps_actions_in_the_box(toy):
@@ -93,3 +96,34 @@ def test_reinitialise_touches_one_member(toy):
     pop.reinitialise([1], torch.Generator().manual_seed(99))
     for old, new in zip(before, pop.parameters()):
         assert torch.equal(old[0], new[0]) and not torch.equal(old[1], new[1])
+
+
+class _Leaning(DoubleIntegrator):
+    """The toy with a classical law to learn a residual on: a PD in raw (pre-squash) units."""
+
+    def defender_prior(self, obs):
+        return -(2.0 * obs[:, :1] + 1.5 * obs[:, 1:2])
+
+
+def test_residual_defender_starts_as_its_prior_and_learns():
+    system = _Leaning()
+    defender = Defender(system, (8,), generator=torch.Generator().manual_seed(0), residual=True)
+    obs = torch.randn(64, 2)
+    prior = system.defender_action.squash(system.defender_prior(obs))
+    assert torch.equal(defender(obs), prior)  # the last layer starts at zero
+    opt = torch.optim.Adam(defender.parameters(), lr=0.05)
+    for _ in range(50):  # learn to play +0.5 whatever the prior says
+        opt.zero_grad()
+        ((defender(obs) - 0.5) ** 2).mean().backward()
+        opt.step()
+    assert ((defender(obs) - 0.5) ** 2).mean() < 0.5 * ((prior - 0.5) ** 2).mean()
+
+
+def test_residual_needs_a_prior(toy):
+    assert not toy.has_defender_prior and _Leaning().has_defender_prior
+    with pytest.raises(ConfigError, match="declares no defender_prior"):
+        Defender(toy, residual=True)
+    # Without the flag the weights are the plain defender's, drawn from the same generator.
+    plain = Defender(_Leaning(), (4,), generator=torch.Generator().manual_seed(3))
+    residual = Defender(_Leaning(), (4,), generator=torch.Generator().manual_seed(3), residual=True)
+    assert torch.equal(plain.net.weights[0], residual.net.weights[0])

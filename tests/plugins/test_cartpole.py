@@ -13,6 +13,7 @@ from adversarial.checks import check_system
 from adversarial.config import resolve_config
 from adversarial.errors import ConfigError
 from adversarial.evaluation import evaluate
+from adversarial.policies import Defender
 from adversarial.rollout import rollout
 from adversarial.system import Controller, Environment, Verdict
 from adversarial.training import Trainer
@@ -380,6 +381,19 @@ def test_baselines_are_the_documented_controllers(system: CartPole) -> None:
     flipped[:, 5] = -1.0
     forces = [base["lqr_pos"].act(x, system.observe_defender(x), 0, None)[0] for x in (s, flipped)]
     assert forces[0].item() == forces[1].item() != 0.0
+
+
+def test_the_residual_defenders_prior_is_lqr_pos(system: CartPole, test_states) -> None:
+    """Untrained, a ``defender_residual`` defender plays lqr_pos's law, saturated by a tanh."""
+    defender = Defender(system, (8,), generator=torch.Generator().manual_seed(0), dtype=F64, residual=True)
+    obs = system.observe_defender(test_states)
+    lqr_pos = system.baselines()["lqr_pos"].act(test_states, obs, 0, None)[0]
+    with torch.no_grad():
+        u = defender(obs)
+    small = lqr_pos.abs() < 3.0  # where tanh is nearly linear: within 0.4 %
+    assert small.sum() > 10
+    torch.testing.assert_close(u[small], lqr_pos[small], rtol=4e-3, atol=1e-9)
+    assert torch.equal(torch.sign(u), torch.sign(lqr_pos)) and u.abs().max() < system.params.force_max
 
 
 def test_the_target_velocity_filter_smooths_flips_and_keeps_a_steady_target(system: CartPole, test_states) -> None:
