@@ -234,6 +234,13 @@ def _check(system: System, batch: int, steps: int, seed: int, stage: list[str]) 
         stage[0] = f"normalise_{who}_obs"
         _check_tensor(system, stage[0], norm(obs), (batch, len(names)), initial.dtype)
 
+    if system.has_defender_prior:
+        stage[0] = "defender_prior"
+        obs = system.observe_defender(initial)
+        for dtype in (torch.float32, torch.float64):
+            _check_tensor(system, f"defender_prior (dtype {dtype})", system.defender_prior(obs.to(dtype)),
+                          (batch, A), dtype)
+
     stage[0] = "step"
     _check_gradients(system, initial, steps, seed)
 

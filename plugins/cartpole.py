@@ -559,7 +559,10 @@ class CartPole(System):
         """``lqr_pos``'s law in raw units, ``-k . obs / force_max`` ``[B, 1]`` (``defender_residual``).
 
         The squash ``force_max tanh(raw)`` makes it the baseline's force where that is small
-        and saturates it smoothly towards the box's edges (the baseline clips).
+        and saturates it smoothly towards the box's edges (the baseline clips). The gain is
+        designed at the default friction range's middle (0.5 N s/m) whatever ``mu_max`` is, so
+        a defender evaluated at another ``mu_max`` (an evaluation parameter) keeps the law it
+        learnt its residual on.
 
         Example:
             >>> sys = CartPole()
@@ -568,7 +571,9 @@ class CartPole(System):
             1.394
         """
         if self._prior_gain is None:  # a DARE solve: once per system
-            self._prior_gain = torch.as_tensor(PositionLQR.gains(self, POS_Q, POS_R) / self.params.force_max)
+            A, B = linearise(self.params, self.dt, PRIOR_FRICTION)
+            gain = dare_gain(A, B, np.diag(POS_Q), np.array([[POS_R]]))[0]
+            self._prior_gain = torch.as_tensor(np.append(gain, 0.0) / self.params.force_max)
         return -(obs @ self._prior_gain.to(obs))[:, None]
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -901,6 +906,8 @@ class LQRSlidingMode(LQRTracking):
 #: 16 worst cases and on the states the evaluation's search falsifies (docs/cartpole.md).
 POS_Q: tuple[float, float, float, float] = (10.0, 1.0, 1000.0, 1.0)
 POS_R: float = 0.01
+#: The friction [N s/m] the residual defender's prior is designed at (:meth:`CartPole.defender_prior`).
+PRIOR_FRICTION = 0.5
 #: Weights of the VIABLE certificate's witness (an LQR that ignores the target's velocity): the
 #: best of a grid of LQR tunings at 0.5 and 0.75 m/s (docs/cartpole.md, "Certification").
 WITNESS_Q: tuple[float, float, float, float] = (10.0, 1.0, 1000.0, 10.0)

@@ -51,7 +51,19 @@ class _BadBox(DoubleIntegrator):
     defender_action = ActionSpace(("a", "b"), (-1.0, -1.0), (1.0, 1.0))
 
 
+class _FlatPrior(DoubleIntegrator):
+    def defender_prior(self, obs):
+        return -obs[:, 0]  # [B], not [B, 1]: a residual would broadcast to [B, B]
+
+
+class _FailingPrior(DoubleIntegrator):
+    def defender_prior(self, obs):
+        return obs @ torch.ones(3, 1, dtype=obs.dtype)
+
+
 @pytest.mark.parametrize("cls, match", [
+    (_FlatPrior, r"defender_prior \(dtype torch.float32\) has shape \[8\], expected \[8, 1\]"),
+    (_FailingPrior, r"defender_prior raised RuntimeError"),
     (_OutOfBox, r"'too_strong' leaves its action box"),
     (_WrongShape, r"step has shape \[8, 1\], expected \[8, 2\]"),
     (_Unseeded, r"differs for the same generator seed"),

@@ -573,3 +573,10 @@ def test_a_tiny_training_run_and_its_evaluation(system: CartPole) -> None:
     names = {(r["controller"], r["environment"]) for r in ev.rows}
     assert ("defender", "attacker") in names and ("lqr_smc", "reversals") in names
     assert all(0.0 <= r["satisfied_fraction"] <= 1.0 for r in ev.rows)
+
+
+def test_the_residual_prior_does_not_move_with_the_evaluation_friction(system: CartPole) -> None:
+    obs = torch.tensor([[0.3, -0.2, 0.05, 0.1, 0.4]], dtype=F64)
+    wider = CartPole({"mu_max": 2.0})
+    assert wider.defender_prior(obs).item() == system.defender_prior(obs).item()
+    assert wider.lqr_gain()[2] != system.lqr_gain()[2]  # where the baselines are re-designed
