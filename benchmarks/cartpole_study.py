@@ -15,6 +15,7 @@ Usage::
     python benchmarks/cartpole_study.py robust [--states 100] [--steps 100] [--filters 0,0.1,0.15]
         [--weights "10,1,1000,10,0.1;3,1,1000,10,0.1"]
     python benchmarks/cartpole_study.py witness [--states 1000]
+    python benchmarks/cartpole_study.py keepable --env pulse --state 511 [--iterations 1500]
 
 ``robust``: the tuned ``lqr_smc`` with a low-pass on the target velocity it observes (time
 constants ``--filters``) and LQRs on the distance and the cart's own velocity, which ignore the
@@ -24,6 +25,14 @@ environment's actions, ``--steps`` Adam steps) falsifies.
 
 ``witness``: for a grid of linear witnesses (LQR tunings, and how much of the target's velocity
 they use), how many test states ``CartPole.viable`` proves VIABLE at 0.5, 0.75 and 1 m/s.
+
+``keepable``: can any force sequence keep both requirements from one test state (the
+evaluation's 1,000, test seed 2021) against one scripted environment? Adam on a correction of
+the force, step by step, on top of ``lqr_pos``'s law (``CartPole.defender_prior``; open loop on
+an unstable pole diverges, a correction on a feedback law does not), maximising the smooth
+minimum of both normalised robustnesses; prints the exact peaks of ``|theta|`` and
+``|x - target|`` of the best sequence. A sequence that keeps both is a witness that the state
+is not lost against that script (it knows the script's future, which a policy does not).
 
 Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
 """
@@ -243,9 +252,45 @@ def witness_study(states: int, top: int) -> None:
     print(f"most at 1 m/s: {max(t[3][2] for t in rows)}")
 
 
+def keepable(env_name: str, index: int, iterations: int, seed: int = 2021) -> None:
+    system = CartPole()
+    initial = system.sample_initial(1000, torch.Generator().manual_seed(seed), "test", torch.float64)[index:index + 1]
+    env = system.scripted_environments()[env_name]
+    # Scripted environments ignore the state: one rollout gives their sequence for any controller.
+    u_e = rollout(system, system.baselines()["lqr_pos"], env, initial, STEPS,
+                  generator=torch.Generator().manual_seed(seed + 1)).u_e.detach()
+    force_max = system.params.force_max
+    correction = torch.zeros(1, STEPS, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.Adam([correction], lr=0.05)
+    best = (-math.inf, None, None)
+    for it in range(iterations + 1):
+        state, theta, dist = initial, [], []
+        for t in range(STEPS):
+            raw = system.defender_prior(system.observe_defender(state)) + correction[:, t:t + 1]
+            state = system.step(state, force_max * torch.tanh(raw), u_e[:, t], t * system.dt)
+            theta.append(state[:, 2])
+            dist.append(state[:, 0] - state[:, 4])
+        theta, dist = torch.stack(theta, 1).abs(), torch.stack(dist, 1).abs()
+        rob = torch.minimum((THETA_REQ - theta) / THETA_REQ, (DIST_REQ - dist) / DIST_REQ)
+        hard = rob.min().item()
+        if hard > best[0]:
+            best = (hard, theta.max().item(), dist.max().item())
+        if it == iterations:
+            break
+        opt.zero_grad()
+        (torch.logsumexp(-200 * rob, 1) / 200).sum().backward()  # minus the smooth minimum
+        opt.step()
+    verdict = "keeps both" if best[0] > 0 else "found no sequence that keeps both"
+    print(f"state {index} against {env_name}: {verdict}; peak |theta| {best[1]:.4f} rad, "
+          f"peak |x - target| {best[2]:.4f} m (normalised robustness {best[0]:.4f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=("tune", "speed", "witness", "robust"))
+    ap.add_argument("what", choices=("tune", "speed", "witness", "robust", "keepable"))
+    ap.add_argument("--env", default="pulse", help="keepable: the scripted environment")
+    ap.add_argument("--state", type=int, default=511, help="keepable: the test state's index")
+    ap.add_argument("--iterations", type=int, default=1500, help="keepable: Adam steps")
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--states", type=int, default=100)
     ap.add_argument("--top", type=int, default=5)
@@ -276,6 +321,8 @@ def main() -> None:
                      args.steps)
     elif args.what == "witness":
         witness_study(args.states, args.top)
+    elif args.what == "keepable":
+        keepable(args.env, args.state, args.iterations)
     else:
         halves = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
         print("| V [m/s] | mu | " + " | ".join(f"P/2 = {h:g} s" for h in halves) + " | runaway |")

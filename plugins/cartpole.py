@@ -478,7 +478,12 @@ class CartPole(System):
     # states against a still target; docs/cartpole.md, "Training").
     default_hparams: Mapping[str, Any] = {
         "H": 40, "H_max": 100, "curriculum_fraction": 0.5, "h": 10, "iterations": 200,
-        "attacker_steps": 1, "defender_steps": 2, "batch_size": 128, "attacker_hidden": (10,),
+        "attacker_steps": 1, "defender_steps": 2, "batch_size": 256, "attacker_hidden": (10,),
+        # A residual on lqr_pos's law (defender_prior): from scratch the defender stayed 1-4
+        # states behind lqr_pos's distance or lqr_smc's frictionless angle whatever the recipe
+        # (a dozen screened); on lqr_pos it keeps both on all but one state of one script
+        # (batch 256; docs/cartpole.md, "A residual defender").
+        "defender_residual": True,
         "defender_hidden": (32, 32), "noise_dim": 3, "lr_attacker": 5e-3, "lr_defender": 5e-3,
         "grad_clip": None, "H_test": 200, "scripted_worst": True,
         # reversals_free in the worst case too: as a calm row only, the defender kept the
