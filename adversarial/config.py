@@ -77,6 +77,10 @@ class TrainConfig:
             only: satisfaction, the adapted attacker and evaluation keep the spec's bounds. A
             defender trained on the bound itself settles on it, and a state it has not met
             exactly may then land a hair past it; a margin makes it keep some room.
+        violation_weights: ``NAME=WEIGHT`` pairs: requirement ``NAME``'s violated windows
+            count ``WEIGHT`` times instead of ``violation_weight`` times (each >= 1; empty:
+            ``violation_weight`` for all). Where two requirements pull a state two ways (the
+            pole caught at the cost of the distance), it says which violation costs more.
         temperature: smooth-semantics temperature (``None``: the backend's default).
         temperature_final: if set, the temperature moves geometrically from ``temperature`` to
             ``temperature_final`` over training.
@@ -185,6 +189,7 @@ class TrainConfig:
     semantics: str = "exact"
     violation_weight: float = 1.0
     violation_margins: tuple[str, ...] = field(default_factory=tuple)
+    violation_weights: tuple[str, ...] = field(default_factory=tuple)
     temperature: float | None = None
     temperature_final: float | None = None
     attacker_hidden: tuple[int, ...] = (10,)
@@ -290,6 +295,9 @@ def _validate(cfg: TrainConfig) -> None:
     need(not cfg.violation_margins or cfg.violation_weight > 1, "violation_margins",
          "empty with violation_weight = 1 (a margin only moves where the weight starts; "
          "clear it with violation_margins=)")
+    need(_weight_pairs(cfg.violation_weights) is not None
+         and all(w >= 1 for w in (_weight_pairs(cfg.violation_weights) or {}).values()),
+         "violation_weights", "NAME=WEIGHT pairs, each name once, weights finite and >= 1")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
         need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,

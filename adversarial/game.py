@@ -142,6 +142,8 @@ class Game:
         violation_margins: requirement name -> the robustness below which its windows count
             as violated in J (default 0; :func:`~adversarial.objective.weigh_violations`). The
             satisfied flags and falsification keep the spec's bounds.
+        violation_weights: requirement name -> its own violation weight instead of
+            ``violation_weight``.
     """
 
     system: System
@@ -151,6 +153,7 @@ class Game:
     violation_weight: float = 1.0
     mixed_weights: Mapping[str, float] | None = None
     violation_margins: Mapping[str, float] | None = None
+    violation_weights: Mapping[str, float] | None = None
 
     def windows(self, initial: torch.Tensor, controller: Controller, environment: Environment, H: int,
                 *, generator: torch.Generator | None = None, temperature: float | None = None,
@@ -174,7 +177,8 @@ class Game:
         """
         per_req = self.windows(initial, controller, environment, H, generator=generator,
                                temperature=temperature, where=where)
-        per_req_j = weigh_violations(per_req, self.violation_weight, self.violation_margins)
+        per_req_j = weigh_violations(per_req, self.violation_weight, self.violation_margins,
+                                     self.violation_weights)
         J = combine(self.spec, per_req_j).sum(dim=-1)
         if split is not None and self.mixed_weights:
             mixed = combine(self.spec, {k: v[split:] for k, v in per_req_j.items()}, self.mixed_weights)

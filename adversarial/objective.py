@@ -63,7 +63,8 @@ def window_robustness(
 
 
 def weigh_violations(values: Mapping[str, torch.Tensor], weight: float,
-                     margins: Mapping[str, float] | None = None) -> dict[str, torch.Tensor]:
+                     margins: Mapping[str, float] | None = None,
+                     weights: Mapping[str, float] | None = None) -> dict[str, torch.Tensor]:
     """Robustness with every value below its margin moved ``weight`` times as far below it.
 
     The paper's J rewards margin and penalises violation at the same rate, so a policy can buy
@@ -77,16 +78,22 @@ def weigh_violations(values: Mapping[str, torch.Tensor], weight: float,
     violated below ``m``, ``v -> m + weight * (v - m)``, so that the optimum keeps ``m`` of room
     instead of settling on the bound.
 
+    ``weights``: requirement -> its own weight instead of ``weight`` (a requirement whose
+    violations the defender should avoid more, or less, than the others').
+
     Example:
         >>> weigh_violations({"r": torch.tensor([0.5, -0.5])}, 10.0)["r"].tolist()
         [0.5, -5.0]
         >>> weigh_violations({"r": torch.tensor([1.0, 0.0])}, 10.0, {"r": 0.5})["r"].tolist()
         [1.0, -4.5]
+        >>> weigh_violations({"r": torch.tensor([-1.0]), "q": torch.tensor([-1.0])}, 10.0,
+        ...                  weights={"q": 20.0})
+        {'r': tensor([-10.]), 'q': tensor([-20.])}
     """
-    if weight == 1:
+    margins, weights = margins or {}, weights or {}
+    if weight == 1 and all(w == 1 for w in weights.values()):
         return dict(values)
-    margins = margins or {}
-    return {name: torch.where(v < (m := margins.get(name, 0.0)), m + weight * (v - m), v)
+    return {name: torch.where(v < (m := margins.get(name, 0.0)), m + weights.get(name, weight) * (v - m), v)
             for name, v in values.items()}
 
 

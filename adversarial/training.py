@@ -207,7 +207,8 @@ class Trainer:
         self.mixed = self._select_scripted("scripted_mix_envs")
         self.game = Game(system, spec, config.h, config.semantics, config.violation_weight,
                          self._per_requirement("scripted_mix_weights"),
-                         self._per_requirement("violation_margins"))
+                         self._per_requirement("violation_margins"),
+                         self._per_requirement("violation_weights"))
         self.iteration = 0
         self.train_seconds = 0.0
         self.member_J = torch.zeros(config.attackers, dtype=torch.float64)

@@ -15,7 +15,7 @@ Usage::
     python benchmarks/cartpole_study.py robust [--states 100] [--steps 100] [--filters 0,0.1,0.15]
         [--weights "10,1,1000,10,0.1;3,1,1000,10,0.1"]
     python benchmarks/cartpole_study.py witness [--states 1000]
-    python benchmarks/cartpole_study.py keepable --env pulse --state 511 [--iterations 1500]
+    python benchmarks/cartpole_study.py keepable --env pulse[,reversals_free] --state 511 [--iterations 1500]
 
 ``robust``: the tuned ``lqr_smc`` with a low-pass on the target velocity it observes (time
 constants ``--filters``) and LQRs on the distance and the cart's own velocity, which ignore the
@@ -32,7 +32,10 @@ the force, step by step, on top of ``lqr_pos``'s law (``CartPole.defender_prior`
 an unstable pole diverges, a correction on a feedback law does not), maximising the smooth
 minimum of both normalised robustnesses; prints the exact peaks of ``|theta|`` and
 ``|x - target|`` of the best sequence. A sequence that keeps both is a witness that the state
-is not lost against that script (it knows the script's future, which a policy does not).
+is not lost against that script (it knows the script's future, which a policy does not). With
+several environments, one controller against each: the correction is shared while their
+actions so far agree (the states then agree, so a causal controller acts alike), and a witness
+keeps both requirements against all of them.
 
 Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
 """
@@ -252,21 +255,26 @@ def witness_study(states: int, top: int) -> None:
     print(f"most at 1 m/s: {max(t[3][2] for t in rows)}")
 
 
-def keepable(env_name: str, index: int, iterations: int, seed: int = 2021) -> None:
+def keepable(env_names: list[str], index: int, iterations: int, seed: int = 2021) -> None:
     system = CartPole()
     initial = system.sample_initial(1000, torch.Generator().manual_seed(seed), "test", torch.float64)[index:index + 1]
-    env = system.scripted_environments()[env_name]
-    # Scripted environments ignore the state: one rollout gives their sequence for any controller.
-    u_e = rollout(system, system.baselines()["lqr_pos"], env, initial, STEPS,
-                  generator=torch.Generator().manual_seed(seed + 1)).u_e.detach()
+    # Scripted environments ignore the state: one rollout gives each one's sequence [E, T, 2].
+    u_e = torch.cat([rollout(system, system.baselines()["lqr_pos"], system.scripted_environments()[name],
+                             initial, STEPS, generator=torch.Generator().manual_seed(seed + 1)).u_e.detach()
+                     for name in env_names])
+    E = len(env_names)
+    # One controller against all of them: while the environments' actions so far agree, the
+    # states agree, so a causal controller acts alike; the correction of those steps is shared.
+    same = torch.tensor([bool((u_e[:, :t] == u_e[:1, :t]).all()) for t in range(STEPS)])
     force_max = system.params.force_max
-    correction = torch.zeros(1, STEPS, dtype=torch.float64, requires_grad=True)
+    correction = torch.zeros(E, STEPS, dtype=torch.float64, requires_grad=True)
     opt = torch.optim.Adam([correction], lr=0.05)
     best = (-math.inf, None, None)
     for it in range(iterations + 1):
-        state, theta, dist = initial, [], []
+        played = torch.where(same, correction[:1].expand(E, -1), correction)
+        state, theta, dist = initial.expand(E, -1), [], []
         for t in range(STEPS):
-            raw = system.defender_prior(system.observe_defender(state)) + correction[:, t:t + 1]
+            raw = system.defender_prior(system.observe_defender(state)) + played[:, t:t + 1]
             state = system.step(state, force_max * torch.tanh(raw), u_e[:, t], t * system.dt)
             theta.append(state[:, 2])
             dist.append(state[:, 0] - state[:, 4])
@@ -274,21 +282,24 @@ def keepable(env_name: str, index: int, iterations: int, seed: int = 2021) -> No
         rob = torch.minimum((THETA_REQ - theta) / THETA_REQ, (DIST_REQ - dist) / DIST_REQ)
         hard = rob.min().item()
         if hard > best[0]:
-            best = (hard, theta.max().item(), dist.max().item())
+            best = (hard, theta.amax(1).tolist(), dist.amax(1).tolist())
         if it == iterations:
             break
         opt.zero_grad()
-        (torch.logsumexp(-200 * rob, 1) / 200).sum().backward()  # minus the smooth minimum
+        (torch.logsumexp(-200 * rob.reshape(1, -1), 1) / 200).sum().backward()  # minus the smooth minimum
         opt.step()
     verdict = "keeps both" if best[0] > 0 else "found no sequence that keeps both"
-    print(f"state {index} against {env_name}: {verdict}; peak |theta| {best[1]:.4f} rad, "
-          f"peak |x - target| {best[2]:.4f} m (normalised robustness {best[0]:.4f})")
+    print(f"state {index} against {' and '.join(env_names)} ({int(same.sum())} shared steps): {verdict}; "
+          f"normalised robustness {best[0]:.4f}")
+    for name, th, d in zip(env_names, best[1], best[2]):
+        print(f"  {name}: peak |theta| {th:.4f} rad, peak |x - target| {d:.4f} m")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("what", choices=("tune", "speed", "witness", "robust", "keepable"))
-    ap.add_argument("--env", default="pulse", help="keepable: the scripted environment")
+    ap.add_argument("--env", default="pulse",
+                    help="keepable: the scripted environment(s), comma-separated: one controller against each")
     ap.add_argument("--state", type=int, default=511, help="keepable: the test state's index")
     ap.add_argument("--iterations", type=int, default=1500, help="keepable: Adam steps")
     ap.add_argument("--speed", type=float, default=1.0)
@@ -322,7 +333,7 @@ def main() -> None:
     elif args.what == "witness":
         witness_study(args.states, args.top)
     elif args.what == "keepable":
-        keepable(args.env, args.state, args.iterations)
+        keepable(args.env.split(","), args.state, args.iterations)
     else:
         halves = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
         print("| V [m/s] | mu | " + " | ".join(f"P/2 = {h:g} s" for h in halves) + " | runaway |")

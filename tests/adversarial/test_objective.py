@@ -86,3 +86,15 @@ def test_violation_margins_move_the_kink_and_keep_the_map_continuous():
     out = weigh_violations({name: at}, 7.0, {name: m})[name]
     np.testing.assert_allclose(out.numpy(), [m - 7e-9, m, m + 1e-9], rtol=0, atol=1e-15)
     assert weigh_violations(per, 1.0, {name: m}) == per  # weight 1: no kink to move
+
+
+def test_violation_weights_set_one_requirements_weight():
+    _, _, per = _random_windows(2)
+    name, other = list(per)
+    weighted = weigh_violations(per, 7.0, weights={name: 3.0})
+    rho = per[name]
+    assert (rho < 0).any()
+    torch.testing.assert_close(weighted[name], torch.where(rho < 0, 3 * rho, rho), rtol=0, atol=0)
+    torch.testing.assert_close(weighted[other], weigh_violations(per, 7.0)[other], rtol=0, atol=0)
+    # weight 1 elsewhere still weighs the one named
+    assert not torch.equal(weigh_violations(per, 1.0, weights={name: 3.0})[name], per[name])

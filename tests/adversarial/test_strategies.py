@@ -120,6 +120,8 @@ def test_scripted_mix_weights_reweigh_only_the_mix_rows(toy, toy_spec, fast_conf
     ("violation_margins=sped=0.1", "violation_margins: the spec has no requirement 'sped'.*speed"),
     ("violation_margins=speed=-0.1", "violation_margins = .*NAME=MARGIN"),
     ("violation_margins=speed", "violation_margins = .*NAME=MARGIN"),
+    ("violation_weights=sped=20", "violation_weights: the spec has no requirement 'sped'.*speed"),
+    ("violation_weights=speed=0.5", "violation_weights = .*weights finite and >= 1"),
 ])
 def test_per_requirement_pairs_are_checked(toy, toy_spec, fast_config, setting, message):
     with pytest.raises(ConfigError, match=message):
@@ -351,3 +353,16 @@ def test_falsifier_requirements_are_checked(toy, toy_spec, fast_config, kw, mess
     kw = {"objective": "falsify", **kw}
     with pytest.raises(ValueError, match=message):
         adapt_attacker(toy, toy_spec, toy.baselines()["pd"], pop, cfg, 1, seed=1, **kw)
+
+
+def test_violation_weights_reach_the_game(toy, toy_spec, fast_config):
+    # With a margin of 1 some windows count as violated; the weight says how much.
+    plain = Trainer(toy, toy_spec, fast_config("violation_weight=10", "violation_margins=speed=1"))
+    heavy = Trainer(toy, toy_spec, fast_config("violation_weight=10", "violation_margins=speed=1",
+                                               "violation_weights=speed=40"))
+    assert heavy.game.violation_weights == {"speed": 40.0} and plain.game.violation_weights == {}
+    initial = toy.sample_initial(16, torch.Generator().manual_seed(3))
+    controller = DefenderController(plain.defender)
+    (J0, ok0), (J1, ok1) = [t.game.play(initial, controller, AttackerEnvironment(plain.attacker), 20,
+                                        generator=torch.Generator().manual_seed(5)) for t in (plain, heavy)]
+    assert torch.equal(ok0, ok1) and (J1 <= J0 + 1e-6).all() and (J1 < J0 - 1e-6).any()
