@@ -15,7 +15,7 @@ Usage::
     python benchmarks/cartpole_study.py robust [--states 100] [--steps 100] [--filters 0,0.1,0.15]
         [--weights "10,1,1000,10,0.1;3,1,1000,10,0.1"]
     python benchmarks/cartpole_study.py witness [--states 1000]
-    python benchmarks/cartpole_study.py keepable --env pulse[,reversals_free] --state 511 [--iterations 1500]
+    python benchmarks/cartpole_study.py keepable --env pulse[,reversals_free:angle] --state 511 [--iterations 1500]
 
 ``robust``: the tuned ``lqr_smc`` with a low-pass on the target velocity it observes (time
 constants ``--filters``) and LQRs on the distance and the cart's own velocity, which ignore the
@@ -35,7 +35,8 @@ minimum of both normalised robustnesses; prints the exact peaks of ``|theta|`` a
 is not lost against that script (it knows the script's future, which a policy does not). With
 several environments, one controller against each: the correction is shared while their
 actions so far agree (the states then agree, so a causal controller acts alike), and a witness
-keeps both requirements against all of them.
+keeps both requirements against all of them (``NAME:angle`` or ``NAME:distance``: only that
+one against ``NAME``).
 
 Every number uses the plugin's own step (semi-implicit Euler, dt = 0.05 s), float64, 200 steps.
 """
@@ -255,7 +256,12 @@ def witness_study(states: int, top: int) -> None:
     print(f"most at 1 m/s: {max(t[3][2] for t in rows)}")
 
 
-def keepable(env_names: list[str], index: int, iterations: int, seed: int = 2021) -> None:
+def keepable(envs: list[str], index: int, iterations: int, seed: int = 2021) -> None:
+    """``envs``: ``NAME`` (both requirements against it) or ``NAME:angle`` / ``NAME:distance``."""
+    env_names = [e.partition(":")[0] for e in envs]
+    keep = [e.partition(":")[2] or "both" for e in envs]
+    if not set(keep) <= {"both", "angle", "distance"}:
+        raise SystemExit(f"keepable: a requirement is 'angle' or 'distance', got {envs}")
     system = CartPole()
     initial = system.sample_initial(1000, torch.Generator().manual_seed(seed), "test", torch.float64)[index:index + 1]
     # Scripted environments ignore the state: one rollout gives each one's sequence [E, T, 2].
@@ -279,7 +285,9 @@ def keepable(env_names: list[str], index: int, iterations: int, seed: int = 2021
             theta.append(state[:, 2])
             dist.append(state[:, 0] - state[:, 4])
         theta, dist = torch.stack(theta, 1).abs(), torch.stack(dist, 1).abs()
-        rob = torch.minimum((THETA_REQ - theta) / THETA_REQ, (DIST_REQ - dist) / DIST_REQ)
+        r_theta, r_dist = (THETA_REQ - theta) / THETA_REQ, (DIST_REQ - dist) / DIST_REQ
+        rob = torch.stack([torch.minimum(a, d) if k == "both" else (a if k == "angle" else d)
+                           for a, d, k in zip(r_theta, r_dist, keep)])
         hard = rob.min().item()
         if hard > best[0]:
             best = (hard, theta.amax(1).tolist(), dist.amax(1).tolist())
@@ -289,7 +297,8 @@ def keepable(env_names: list[str], index: int, iterations: int, seed: int = 2021
         (torch.logsumexp(-200 * rob.reshape(1, -1), 1) / 200).sum().backward()  # minus the smooth minimum
         opt.step()
     verdict = "keeps both" if best[0] > 0 else "found no sequence that keeps both"
-    print(f"state {index} against {' and '.join(env_names)} ({int(same.sum())} shared steps): {verdict}; "
+    verdict = verdict.replace("both", "what is asked") if set(keep) != {"both"} else verdict
+    print(f"state {index} against {' and '.join(envs)} ({int(same.sum())} shared steps): {verdict}; "
           f"normalised robustness {best[0]:.4f}")
     for name, th, d in zip(env_names, best[1], best[2]):
         print(f"  {name}: peak |theta| {th:.4f} rad, peak |x - target| {d:.4f} m")
