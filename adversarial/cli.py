@@ -267,6 +267,7 @@ def _checkpoint_iteration(path: Path) -> Any:
 
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from adversarial.errors import TrainingError
+    from adversarial.training import METRICS, collapsed, read_metrics
 
     try:
         if args.list_plugins:
@@ -317,6 +318,9 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
               f"advtrain --resume {run_dir}", file=sys.stderr)
         return 130
     print(f"trained {result.iterations} iterations in {result.train_seconds:.1f} s")
+    warning = collapsed(read_metrics(run_dir / METRICS))
+    if warning:
+        print(f"advtrain: warning: {warning}", file=sys.stderr)
     if args.no_eval:
         return 0
     try:

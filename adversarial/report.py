@@ -39,6 +39,7 @@ import numpy as np
 
 from adversarial.evaluation import ATTACKER, DEFENDER, Evaluation
 from adversarial.system import System, Verdict
+from adversarial.training import collapsed
 from stl._output import atomic_write, atomic_write_text
 
 __all__ = ["REPORT_JSON", "REPORT_MD", "SCENARIO_SPEC", "evaluated_spec", "satisfaction_tables",
@@ -255,7 +256,8 @@ def satisfaction_tables(report: Mapping[str, Any]) -> list[tuple[str, list[str],
 def _markdown(report: Mapping[str, Any]) -> str:
     out = [f"# Report: {report['plugin']}", "",
            f"- iterations: {report['iterations']}",
-           f"- training time: {report['train_seconds']:.1f} s", ""]
+           f"- training time: {report['train_seconds']:.1f} s",
+           *(f"- **warning**: {w}" for w in report.get("training_warnings", ())), ""]
     cert = report["certification"]
     out += ["## Certification of the test states", "",
             "| viable | lost | undetermined |", "|---:|---:|---:|",
@@ -456,6 +458,7 @@ def write_report(
         "scenarios": scenarios,
         "scenario_spec": SCENARIO_SPEC if scenarios and ev.spec is not None else None,
         "plots": [str(p.relative_to(run_dir)) for p in plot_files],
+        "training_warnings": [w for w in (collapsed(metrics),) if w],
     }
     report = _json_safe(report)
     atomic_write_text(run_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")

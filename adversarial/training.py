@@ -40,7 +40,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -120,6 +120,37 @@ def read_metrics(path: str | Path) -> list[dict[str, Any]]:
         if isinstance(record, dict) and isinstance(record.get("iteration"), int):
             records.append(record)
     return records
+
+
+def collapsed(metrics: Sequence[Mapping[str, Any]], healthy: float = 0.5) -> str | None:
+    """A warning if training ended collapsed: the defender's satisfied share in training was 0
+    over the last iterations (5 %, at least 5) after reaching ``healthy`` earlier; else ``None``.
+
+    Training diverges loudly when a value turns non-finite (:class:`TrainingError`); a defender
+    whose force saturates and stays there keeps every value finite, and only its satisfied
+    share says so (the cart-pole with a distance weight of 2 and a 45 mrad angle margin fell
+    from 0.86 to 0 within ten iterations and never recovered; docs/cartpole.md).
+
+    Example:
+        >>> collapsed([{"iteration": i, "satisfied": 0.9 if i < 140 else 0.0} for i in range(1, 201)])
+        'training collapsed at iteration 140: the satisfied share in training fell from 0.90 (iteration 1) to 0 and stayed there for the last 61 iterations'
+        >>> collapsed([{"iteration": i, "satisfied": 0.9} for i in range(1, 201)]) is None
+        True
+    """
+    shares = [(int(r["iteration"]), float(r["satisfied"])) for r in metrics
+              if isinstance(r.get("satisfied"), (int, float))]
+    tail = max(5, len(shares) // 20)
+    if len(shares) <= tail or any(s > 0 for _, s in shares[-tail:]):
+        return None
+    start = len(shares)
+    while start > 0 and shares[start - 1][1] == 0:
+        start -= 1
+    best_it, best = max(shares[:start], key=lambda r: r[1], default=(0, 0.0))
+    if best < healthy:
+        return None
+    return (f"training collapsed at iteration {shares[start][0]}: the satisfied share in training "
+            f"fell from {best:.2f} (iteration {best_it}) to 0 and stayed there for the last "
+            f"{len(shares) - start} iterations")
 
 
 def _numpy_state() -> dict[str, Any]:

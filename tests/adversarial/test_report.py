@@ -177,3 +177,22 @@ def test_mcnemar_p_is_the_exact_binomial_test(a, b):
     if n:
         scipy = pytest.importorskip("scipy.stats")
         assert mcnemar_p(a, b) == pytest.approx(scipy.binomtest(min(a, b), n, 0.5).pvalue, rel=1e-9)
+
+
+def test_a_collapsed_training_is_reported(toy, toy_spec, fast_config, tmp_path):
+    """A satisfied share that falls to 0 and stays there is a warning in report.json and .md."""
+    trainer = Trainer(toy, toy_spec, fast_config())
+    trainer.train()
+    ev = evaluate(toy, toy_spec, trainer.defender, trainer.attacker, trainer.config)
+    fell = [{"iteration": i, "satisfied": 0.8 if i <= 30 else 0.0, "J_defender": 0.0, "J_attacker": 0.0}
+            for i in range(1, 41)]
+    report = write_report(tmp_path, toy, ev, train_seconds=1.0, iterations=40, metrics=fell, plots=False)
+    assert report["training_warnings"] == [
+        "training collapsed at iteration 31: the satisfied share in training fell from 0.80 "
+        "(iteration 1) to 0 and stayed there for the last 10 iterations"]
+    assert "- **warning**: training collapsed at iteration 31" in (tmp_path / "report.md").read_text()
+    # A share that recovers, or one that never was healthy, is no collapse.
+    for metrics in ([*fell, {"iteration": 41, "satisfied": 0.1}],
+                    [{"iteration": i, "satisfied": 0.3 if i <= 30 else 0.0} for i in range(1, 41)]):
+        assert write_report(tmp_path, toy, ev, train_seconds=1.0, iterations=40, metrics=metrics,
+                            plots=False)["training_warnings"] == []
