@@ -295,9 +295,9 @@ def _validate(cfg: TrainConfig) -> None:
     need(not cfg.violation_margins or cfg.violation_weight > 1, "violation_margins",
          "empty with violation_weight = 1 (a margin only moves where the weight starts; "
          "clear it with violation_margins=)")
-    need(_weight_pairs(cfg.violation_weights) is not None
-         and all(w >= 1 for w in (_weight_pairs(cfg.violation_weights) or {}).values()),
-         "violation_weights", "NAME=WEIGHT pairs, each name once, weights finite and >= 1")
+    weights = _weight_pairs(cfg.violation_weights)
+    need(weights is not None and all(w >= 1 for w in weights.values()), "violation_weights",
+         "NAME=WEIGHT pairs, each name once, weights finite and >= 1")
     need(cfg.semantics in _semantics(), "semantics", "one of " + ", ".join(_semantics()))
     for key in ("temperature", "temperature_final"):
         need(getattr(cfg, key) is None or positive(getattr(cfg, key)), key,

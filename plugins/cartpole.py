@@ -519,7 +519,7 @@ class CartPole(System):
     def __init__(self, params: Any = None, *, dt: float | None = None) -> None:
         super().__init__(params, dt=dt)
         p = self.params
-        self._prior_gain: torch.Tensor | None = None
+        self._prior_gains: dict[tuple[torch.dtype, torch.device], torch.Tensor] = {}
         self.defender_action = ActionSpace(("force",), (-p.force_max,), (p.force_max,), ("N",))
         self.attacker_action = ActionSpace(("mu", "v_target"), (0.0, -p.target_speed),
                                            (p.mu_max, p.target_speed), ("N s/m", "m/s"))
@@ -575,11 +575,14 @@ class CartPole(System):
             >>> round(30 * sys.defender_prior(obs).item(), 3)  # lqr_pos: -k_theta * 0.01 N
             1.394
         """
-        if self._prior_gain is None:  # a DARE solve: once per system
-            A, B = linearise(self.params, self.dt, PRIOR_FRICTION)
-            gain = dare_gain(A, B, np.diag(POS_Q), np.array([[POS_R]]))[0]
-            self._prior_gain = torch.as_tensor(np.append(gain, 0.0) / self.params.force_max)
-        return -(obs @ self._prior_gain.to(obs))[:, None]
+        key = (obs.dtype, obs.device)
+        if key not in self._prior_gains:  # a DARE solve once, a copy per dtype and device
+            if not self._prior_gains:
+                gain = np.append(self.lqr_gain(POS_Q, POS_R, mu=PRIOR_FRICTION), 0.0) / self.params.force_max
+            else:
+                gain = next(iter(self._prior_gains.values()))
+            self._prior_gains[key] = torch.as_tensor(gain).to(obs)
+        return -(obs @ self._prior_gains[key])[:, None]
 
     def signal_values(self, trajectory: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every signal of :attr:`signals` of a trajectory ``[..., T, 8]``, each ``[..., T]``."""
@@ -632,16 +635,17 @@ class CartPole(System):
 
     # --- baselines and scripted environments ----------------------------------------------
 
-    def lqr_gain(self, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0), r: float = 1.0) -> np.ndarray:
+    def lqr_gain(self, q: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0), r: float = 1.0,
+                 mu: float | None = None) -> np.ndarray:
         """LQR gain ``[4]`` on ``(x - target, v - v_target, theta, omega)`` for the discrete linearisation.
 
-        The design model has the friction at the middle of its range, ``mu_max / 2``.
+        The design model has the friction ``mu`` (default: the middle of its range, ``mu_max / 2``).
 
         Example:
             >>> [round(float(k), 2) for k in CartPole().lqr_gain()]
             [-0.77, -2.26, -26.33, -5.17]
         """
-        A, B = linearise(self.params, self.dt, self.params.mu_max / 2)
+        A, B = linearise(self.params, self.dt, self.params.mu_max / 2 if mu is None else mu)
         return dare_gain(A, B, np.diag(q), np.array([[r]]))[0]
 
     def baselines(self) -> dict[str, Controller]:
